@@ -1,0 +1,194 @@
+"""Light and camera sub-paths, with everything MIS needs recorded at each vertex.
+
+A sub-path is stored in two small arrays: ``vf[i, F_*]`` (floats) and
+``vi[i, I_*]`` (ints), one row per vertex.  Light sub-path vertices are
+y_0 y_1 …, camera sub-path vertices z_0 z_1 …; in the path x̄ = x_0 … x_k of
+technique s they are x_i = y_i (i < s) and x_{k−i} = z_i (i < t).
+
+Recorded per vertex i:
+
+* position, the unit front normal (the view direction d at a camera vertex), the
+  unit direction toward vertex i−1 (``F_WX``, ``F_WY``);
+* ``F_BETA``: the sub-path throughput up to and including vertex i:
+  light: β_i = Le(y_0→y_1) G(y_0↔y_1) ∏ f_s G / p(y_0 … y_i)  (flux, W),
+  camera: β_i = W_e G ∏ f_s G / p(z_0 … z_i)  (dimensionless; β_1 = 1);
+  at vertex 0, β_0 = 1 / p_A(vertex 0) and the emission/importance is applied
+  when the vertex is used.
+* ``F_PDF_FWD``: the area density (m⁻¹) with which the walk sampled vertex i from
+  vertex i−1: p_A(x_i) = p_σ(ω) |cos θ_i| / ‖x_i − x_{i−1}‖ (CONVENTIONS.md).  At
+  vertex 0 it is the light's or camera's position pdf.  After a delta vertex p_σ
+  is the discrete probability of the specular event (the delta itself is implied).
+* ``F_PDF_REV``: the area density of sampling vertex i from vertex i+1 by a walk
+  going the other way (0 where that is impossible: a point light, a pinhole).
+* ``I_DELTA``: 1 if scattering at the vertex is a Dirac delta (mirror,
+  dielectric) — an explicit flag, not inferred from a zero pdf.
+
+For t = 0 (a light sub-path that enters a thin lens) the light walk also records,
+for each ray n, whether it met the lens before any surface: ``lf[n]`` holds the
+contribution β_n W_e, the lens point and its area pdf, ``li[n]`` the pixel.
+"""
+
+import math
+
+import numba
+import numpy as np
+
+from .bsdf import IMPORTANCE, RADIANCE, bsdf_pdf, bsdf_sample, delta_pdf_rev, is_delta
+from .camera import camera_importance, camera_sample_ray, intersect_lens
+from .geometry import intersect
+from .lights import emitted, light_cos, sample_light_direction, sample_light_point
+from .scenedata import POINT_LIGHT, THIN_LENS
+
+# float fields
+F_PX, F_PY, F_NX, F_NY, F_WX, F_WY, F_BETA, F_PDF_FWD, F_PDF_REV = range(9)
+NF = 9
+# int fields
+I_SEG, I_MAT, I_KIND, I_DELTA, I_LIGHT = range(5)
+NI = 5
+# vertex kinds
+CAMERA_VERTEX = 0
+LIGHT_VERTEX = 1
+SURFACE_VERTEX = 2
+# lens records (t = 0)
+L_VALUE, L_X, L_Y, L_PDF_FWD = range(4)
+NL = 4
+
+
+def new_subpath(max_vertices: int):
+    """Empty (vf, vi) arrays for a sub-path of at most ``max_vertices`` vertices."""
+    return np.zeros((max_vertices, NF)), np.zeros((max_vertices, NI), dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def reverse_cos(sd, vf, vi, i, wx, wy):
+    """|cos| at vertex i for a walk arriving along ±w, 0 where it cannot arrive.
+
+    A point light and a pinhole are points: no walk can hit them.
+    """
+    kind = vi[i, I_KIND]
+    if kind == SURFACE_VERTEX:
+        return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
+    if kind == LIGHT_VERTEX:
+        if sd.light_type[vi[i, I_LIGHT]] == POINT_LIGHT:
+            return 0.0
+        return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
+    if sd.cam_type == THIN_LENS:
+        return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
+    return 0.0
+
+
+@numba.njit(cache=True)
+def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode, lf, li):
+    """Extend a sub-path whose last vertex is n−1 by tracing along unit w.
+
+    ``beta`` is the throughput carried by the ray, ``pdf_dir`` the plane-angle pdf
+    (or discrete probability, after a delta vertex) with which w was chosen.
+    Returns the number of vertices.
+    """
+    record_lens = mode == IMPORTANCE and lf.shape[0] > 0
+    while n < max_vertices:
+        p = n - 1
+        ox, oy = vf[p, F_PX], vf[p, F_PY]
+        t, seg = intersect(sd, ox, oy, wx, wy, 0.0, math.inf, vi[p, I_SEG], -1)
+        if record_lens:
+            tl, lx, ly = intersect_lens(sd, ox, oy, wx, wy)
+            if tl < t:
+                we, pix = camera_importance(sd, lx, ly, -wx, -wy)
+                lf[n, L_VALUE] = beta * we
+                lf[n, L_X] = lx
+                lf[n, L_Y] = ly
+                lf[n, L_PDF_FWD] = pdf_dir * abs(wx * sd.cam_dir[0] + wy * sd.cam_dir[1]) / tl
+                li[n] = pix
+        if seg < 0:
+            break
+        nx, ny = sd.seg_n[seg, 0], sd.seg_n[seg, 1]
+        m = sd.seg_mat[seg]
+        vf[n, F_PX] = ox + t * wx
+        vf[n, F_PY] = oy + t * wy
+        vf[n, F_NX] = nx
+        vf[n, F_NY] = ny
+        vf[n, F_WX] = -wx
+        vf[n, F_WY] = -wy
+        vf[n, F_BETA] = beta
+        vf[n, F_PDF_FWD] = pdf_dir * abs(nx * wx + ny * wy) / t
+        vf[n, F_PDF_REV] = 0.0
+        vi[n, I_SEG] = seg
+        vi[n, I_MAT] = m
+        vi[n, I_KIND] = SURFACE_VERTEX
+        vi[n, I_DELTA] = 1 if is_delta(sd, m) else 0
+        vi[n, I_LIGHT] = sd.seg_light[seg]
+        n += 1
+        if n >= max_vertices:
+            break
+        wox, woy = -wx, -wy
+        nwx, nwy, weight, pdf, delta = bsdf_sample(sd, m, nx, ny, wox, woy, mode, state)
+        if not weight > 0.0:
+            break
+        # density of going back: vertex p sampled from this vertex along −w
+        if delta:
+            pdf_back = delta_pdf_rev(sd, m, nx, ny, wox, woy, nwx, nwy)
+        else:
+            pdf_back = bsdf_pdf(sd, m, nx, ny, nwx, nwy, wox, woy)
+        vf[p, F_PDF_REV] = pdf_back * reverse_cos(sd, vf, vi, p, wx, wy) / t
+        beta *= weight
+        wx, wy, pdf_dir = nwx, nwy, pdf
+    return n
+
+
+@numba.njit(cache=True)
+def light_subpath(sd, state, max_vertices, vf, vi, lf, li):
+    """Sample y_0 … on the lights; returns the number of vertices (≥ 1).
+
+    y_0 is chosen by the light's position pdf, the first direction by its
+    emission pdf; the walk then samples the adjoint BSDF (IMPORTANCE mode).
+    """
+    for n in range(lf.shape[0]):
+        lf[n, L_VALUE] = 0.0
+        li[n] = -1
+    light, x, y, seg, nx, ny, pdf_pos = sample_light_point(sd, state)
+    vf[0, F_PX] = x
+    vf[0, F_PY] = y
+    vf[0, F_NX] = nx
+    vf[0, F_NY] = ny
+    vf[0, F_WX] = 0.0
+    vf[0, F_WY] = 0.0
+    vf[0, F_BETA] = 1.0 / pdf_pos
+    vf[0, F_PDF_FWD] = pdf_pos
+    vf[0, F_PDF_REV] = 0.0
+    vi[0, I_SEG] = seg
+    vi[0, I_MAT] = sd.seg_mat[seg] if seg >= 0 else -1
+    vi[0, I_KIND] = LIGHT_VERTEX
+    vi[0, I_DELTA] = 0
+    vi[0, I_LIGHT] = light
+    wx, wy, pdf_dir = sample_light_direction(sd, light, nx, ny, state)
+    beta = vf[0, F_BETA] * emitted(sd, light, nx, ny, wx, wy) \
+        * light_cos(sd, light, nx, ny, wx, wy) / pdf_dir
+    return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, beta, pdf_dir,
+                       IMPORTANCE, lf, li)
+
+
+@numba.njit(cache=True)
+def camera_subpath(sd, pixel, state, max_vertices, vf, vi, lf, li):
+    """Sample z_0 … through ``pixel``; returns the number of vertices (≥ 1).
+
+    z_0 is the pinhole or a point on the lens; the first ray's weight
+    W_e cos θ / (p_A p_σ) is exactly 1; the walk samples the BSDF (RADIANCE mode).
+    ``lf``/``li`` are unused (a zero-length array is fine).
+    """
+    ox, oy, wx, wy, pdf_pos, pdf_dir = camera_sample_ray(sd, pixel, state)
+    vf[0, F_PX] = ox
+    vf[0, F_PY] = oy
+    vf[0, F_NX] = sd.cam_dir[0]
+    vf[0, F_NY] = sd.cam_dir[1]
+    vf[0, F_WX] = 0.0
+    vf[0, F_WY] = 0.0
+    vf[0, F_BETA] = 1.0 / pdf_pos
+    vf[0, F_PDF_FWD] = pdf_pos
+    vf[0, F_PDF_REV] = 0.0
+    vi[0, I_SEG] = -1
+    vi[0, I_MAT] = -1
+    vi[0, I_KIND] = CAMERA_VERTEX
+    vi[0, I_DELTA] = 0
+    vi[0, I_LIGHT] = -1
+    return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, 1.0, pdf_dir,
+                       RADIANCE, lf, li)

@@ -1,0 +1,373 @@
+"""The scene model: plain data, validated on construction.
+
+A scene is a set of polylines (``Shape``) whose segments carry a ``Material``, point
+lights, and a 1D ``Camera``.  Everything here is ordinary Python; :func:`compile_scene`
+turns a scene into the flat arrays (:class:`flatland.kernels.scenedata.SceneData`)
+that the numba kernels read.
+
+Orientation.  A segment runs from ``points[i]`` to ``points[i+1]``.  Its *front* is the
+side on your right as you walk along it, i.e. the unit normal is the edge direction
+turned clockwise by 90°: ``n = (e_y, -e_x) / |e|``.  A polygon wound counter-clockwise
+therefore faces outward, its front normals pointing away from its interior.
+
+* One-sided emission (``emission_side = "front"`` or ``"back"``) emits on that side.
+* A dielectric holds its index of refraction ``ior`` on the *back* side and
+  ``ior_outside`` (default 1, vacuum/air) on the front side: a counter-clockwise
+  polygon of glass is glass inside.  A horizontal water surface drawn from right to
+  left has its front (air) up and its back (water) down.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import SceneError
+
+MATERIAL_TYPES = ("diffuse", "mirror", "dielectric", "glossy")
+EMISSION_SIDES = ("both", "front", "back")
+CAMERA_TYPES = ("pinhole", "thin_lens")
+
+
+def _finite(where: str, name: str, value, low=None, high=None, low_open=False):
+    if isinstance(value, (bool, str, bytes)):
+        raise SceneError(where, f"'{name}' must be a number, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise SceneError(where, f"'{name}' must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise SceneError(where, f"'{name}' must be finite, got {value!r}")
+    if low is not None and (x < low or (low_open and x == low)):
+        bound = f"> {low}" if low_open else f">= {low}"
+        raise SceneError(where, f"'{name}' must be {bound}, got {x}")
+    if high is not None and x > high:
+        raise SceneError(where, f"'{name}' must be <= {high}, got {x}")
+    return x
+
+
+def _point(where: str, name: str, value) -> tuple[float, float]:
+    try:
+        seq = list(value)
+    except TypeError:
+        raise SceneError(where, f"'{name}' must be a pair [x, y], got {value!r}") from None
+    if len(seq) != 2:
+        raise SceneError(where, f"'{name}' must be a pair [x, y], got {value!r}")
+    return (_finite(where, f"{name}[0]", seq[0]), _finite(where, f"{name}[1]", seq[1]))
+
+
+@dataclass(frozen=True)
+class Material:
+    """A surface's scattering and emission.
+
+    type        ``diffuse``: Lambertian, f = albedo / 2 (two-sided).
+                ``mirror``: perfect specular reflection with ``reflectance``.
+                ``dielectric``: Snell + exact unpolarized Fresnel; ``ior`` on the back
+                side, ``ior_outside`` on the front.
+                ``glossy``: normalized Phong lobe around the mirror direction with
+                ``exponent`` and ``albedo`` (the albedo at normal incidence).
+    emission    emitted radiance Le (W·m⁻¹·rad⁻¹), uniform in angle; 0 = not a light.
+    emission_side  ``both`` | ``front`` | ``back``.
+    """
+
+    name: str
+    type: str = "diffuse"
+    albedo: float = 0.5
+    reflectance: float = 1.0
+    ior: float = 1.5
+    ior_outside: float = 1.0
+    exponent: float = 100.0
+    emission: float = 0.0
+    emission_side: str = "both"
+
+    def __post_init__(self):
+        where = f"material '{self.name}'"
+        if self.type not in MATERIAL_TYPES:
+            raise SceneError(where, f"unknown material type {self.type!r}; "
+                             f"expected one of {', '.join(MATERIAL_TYPES)}")
+        object.__setattr__(self, "albedo", _finite(where, "albedo", self.albedo, 0.0, 1.0))
+        object.__setattr__(self, "reflectance",
+                           _finite(where, "reflectance", self.reflectance, 0.0, 1.0))
+        object.__setattr__(self, "ior", _finite(where, "ior", self.ior, 0.0, low_open=True))
+        object.__setattr__(self, "ior_outside",
+                           _finite(where, "ior_outside", self.ior_outside, 0.0, low_open=True))
+        object.__setattr__(self, "exponent", _finite(where, "exponent", self.exponent, 0.0))
+        object.__setattr__(self, "emission", _finite(where, "emission", self.emission, 0.0))
+        if self.emission_side not in EMISSION_SIDES:
+            raise SceneError(where, f"'emission_side' must be one of {', '.join(EMISSION_SIDES)}, "
+                             f"got {self.emission_side!r}")
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A polyline.  ``materials`` has one name per segment (a single name is repeated)."""
+
+    points: np.ndarray
+    materials: tuple[str, ...]
+    closed: bool = False
+    name: str = ""
+
+    def __post_init__(self):
+        where = self.name or "shape"
+        pts = [_point(where, f"points[{i}]", p) for i, p in enumerate(_as_list(where, "points", self.points))]
+        if len(pts) < 2:
+            raise SceneError(where, "'points' needs at least two points")
+        if self.closed and len(pts) < 3:
+            raise SceneError(where, "a closed shape needs at least three points")
+        pts = np.array(pts, dtype=np.float64)
+        object.__setattr__(self, "points", pts)
+        n_seg = len(pts) if self.closed else len(pts) - 1
+        mats = (self.materials,) if isinstance(self.materials, str) else tuple(self.materials)
+        if len(mats) == 1:
+            mats = mats * n_seg
+        if len(mats) != n_seg:
+            raise SceneError(where, f"'materials' lists {len(mats)} names for {n_seg} segments")
+        for m in mats:
+            if not isinstance(m, str):
+                raise SceneError(where, f"material names must be strings, got {m!r}")
+        object.__setattr__(self, "materials", mats)
+        a, b = self.segments()
+        length = np.hypot(*(b - a).T)
+        scale = max(1.0, float(np.abs(pts).max()))
+        for i, ell in enumerate(length):
+            if not ell > 1e-12 * scale:
+                hint = (" (a closed shape joins its last point to its first: do not repeat "
+                        "the first point)" if self.closed and i == len(length) - 1 else "")
+                raise SceneError(f"{where}, segment {i}",
+                                 f"zero-length segment from {tuple(a[i].tolist())} to "
+                                 f"{tuple(b[i].tolist())}{hint}")
+
+    def segments(self) -> tuple[np.ndarray, np.ndarray]:
+        """Endpoints (a, b) of every segment, arrays of shape [n, 2]."""
+        a = self.points
+        b = np.roll(self.points, -1, axis=0)
+        if not self.closed:
+            a, b = a[:-1], b[:-1]
+        return a, b
+
+
+def _as_list(where, name, value):
+    if isinstance(value, np.ndarray):
+        return list(value)
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    raise SceneError(where, f"'{name}' must be a list, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PointLight:
+    """Isotropic point light of intensity I (W·rad⁻¹): irradiance E = I |cos θ| / r."""
+
+    position: tuple[float, float]
+    intensity: float = 1.0
+    name: str = "point light"
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", _point(self.name, "position", self.position))
+        object.__setattr__(self, "intensity",
+                           _finite(self.name, "intensity", self.intensity, 0.0))
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A 1D camera (see CONVENTIONS.md, "Camera and pixels").
+
+    The image line lies at unit distance along the view direction d and spans
+    u ∈ [-tan(fov/2), tan(fov/2)], cut into ``pixels`` equal pixels, pixel 0 leftmost
+    (toward -r, r = d turned clockwise).  A thin lens is a segment of width
+    ``aperture`` centred on ``position``, perpendicular to d, focused at
+    ``focus_distance`` along d.
+    """
+
+    position: tuple[float, float] = (0.0, 0.0)
+    look_at: tuple[float, float] = (0.0, 1.0)
+    fov: float = 90.0
+    pixels: int = 64
+    type: str = "pinhole"
+    aperture: float = 0.0
+    focus_distance: float = 1.0
+
+    def __post_init__(self):
+        where = "camera"
+        if self.type not in CAMERA_TYPES:
+            raise SceneError(where, f"unknown camera type {self.type!r}; expected one of "
+                             f"{', '.join(CAMERA_TYPES)}")
+        object.__setattr__(self, "position", _point(where, "position", self.position))
+        object.__setattr__(self, "look_at", _point(where, "look_at", self.look_at))
+        if self.position == self.look_at:
+            raise SceneError(where, "'look_at' equals 'position': the view direction is undefined")
+        fov = _finite(where, "fov", self.fov, 0.0, low_open=True)
+        if not fov < 180.0:
+            raise SceneError(where, f"'fov' must be below 180 degrees, got {fov}")
+        object.__setattr__(self, "fov", fov)
+        if isinstance(self.pixels, bool) or not isinstance(self.pixels, (int, np.integer)):
+            raise SceneError(where, f"'pixels' must be a whole number, got {self.pixels!r}")
+        if self.pixels < 1:
+            raise SceneError(where, f"'pixels' must be at least 1, got {self.pixels}")
+        object.__setattr__(self, "pixels", int(self.pixels))
+        if self.type == "thin_lens":
+            object.__setattr__(self, "aperture",
+                               _finite(where, "aperture", self.aperture, 0.0, low_open=True))
+            object.__setattr__(self, "focus_distance",
+                               _finite(where, "focus_distance", self.focus_distance, 0.0,
+                                       low_open=True))
+
+    @property
+    def direction(self) -> np.ndarray:
+        d = np.subtract(self.look_at, self.position)
+        return d / np.hypot(*d)
+
+    @property
+    def right(self) -> np.ndarray:
+        d = self.direction
+        return np.array([d[1], -d[0]])
+
+    @property
+    def tan_half(self) -> float:
+        return math.tan(math.radians(self.fov) / 2)
+
+    @property
+    def pixel_width(self) -> float:
+        """Δu, the width of one pixel on the image line at unit distance."""
+        return 2 * self.tan_half / self.pixels
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Materials by name, shapes, point lights and a camera."""
+
+    camera: Camera
+    materials: dict[str, Material]
+    shapes: list[Shape]
+    lights: list[PointLight] = field(default_factory=list)
+    name: str = "scene"
+
+    def __post_init__(self):
+        if not self.shapes:
+            raise SceneError("shapes", "the scene has no shapes")
+        for i, s in enumerate(self.shapes):
+            for j, m in enumerate(s.materials):
+                if m not in self.materials:
+                    known = ", ".join(sorted(self.materials)) or "none"
+                    close = difflib.get_close_matches(m, list(self.materials), n=1)
+                    guess = f"; did you mean {close[0]!r}?" if close else ""
+                    label = f"shapes[{i}]" + (f" (name {s.name!r})" if s.name else "")
+                    raise SceneError(f"{label}, segment {j}",
+                                     f"unknown material {m!r}{guess} (defined: {known})")
+        has_light = any(l.intensity > 0 for l in self.lights) or any(
+            self.materials[m].emission > 0 for s in self.shapes for m in s.materials)
+        if not has_light:
+            raise SceneError("lights", "the scene has no light: add a [[lights]] entry or a "
+                             "material with emission > 0")
+
+    def with_camera(self, **changes) -> "Scene":
+        """A copy with some camera fields changed (e.g. ``pixels=128``)."""
+        from dataclasses import asdict, replace
+        return replace(self, camera=Camera(**{**asdict(self.camera), **changes}))
+
+    def scaled(self, factor: float) -> "Scene":
+        """The scene scaled uniformly about the origin (camera, shapes, lights)."""
+        from dataclasses import replace
+        cam = self.camera
+        camera = replace(cam, position=tuple(np.multiply(cam.position, factor)),
+                         look_at=tuple(np.multiply(cam.look_at, factor)),
+                         aperture=cam.aperture * factor,
+                         focus_distance=cam.focus_distance * factor)
+        shapes = [replace(s, points=s.points * factor) for s in self.shapes]
+        lights = [replace(l, position=tuple(np.multiply(l.position, factor))) for l in self.lights]
+        return replace(self, camera=camera, shapes=shapes, lights=lights)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        pts = [s.points for s in self.shapes] + [np.array([l.position]) for l in self.lights]
+        pts.append(np.array([self.camera.position]))
+        allp = np.concatenate(pts)
+        return allp.min(axis=0), allp.max(axis=0)
+
+
+def compile_scene(scene: Scene):
+    """Flatten a validated scene into :class:`SceneData` arrays and build its BVH.
+
+    Lights are chosen in proportion to their power: a point light emits
+    Φ = 2π I; a segment light emits Φ = 2 · Le · length per emitting side
+    (∫ Le |cos θ| dθ over a half-plane of directions is 2 Le).
+    """
+    from .kernels import scenedata as sd
+    from .kernels.bvh import build_bvh
+
+    names = list(scene.materials)
+    index = {n: i for i, n in enumerate(names)}
+    mats = [scene.materials[n] for n in names]
+    mtype = {"diffuse": sd.DIFFUSE, "mirror": sd.MIRROR, "dielectric": sd.DIELECTRIC,
+             "glossy": sd.GLOSSY}
+    f64 = lambda x: np.ascontiguousarray(x, dtype=np.float64)
+    i64 = lambda x: np.ascontiguousarray(x, dtype=np.int64)
+
+    seg_a, seg_b, seg_mat = [], [], []
+    for s in scene.shapes:
+        a, b = s.segments()
+        seg_a.append(a)
+        seg_b.append(b)
+        seg_mat.extend(index[m] for m in s.materials)
+    seg_a = np.concatenate(seg_a)
+    seg_b = np.concatenate(seg_b)
+    seg_mat = np.array(seg_mat, dtype=np.int64)
+    e = seg_b - seg_a
+    seg_len = np.hypot(e[:, 0], e[:, 1])
+    seg_n = np.stack([e[:, 1], -e[:, 0]], axis=1) / seg_len[:, None]
+
+    emit_front = np.array([m.emission > 0 and m.emission_side in ("both", "front") for m in mats], float)
+    emit_back = np.array([m.emission > 0 and m.emission_side in ("both", "back") for m in mats], float)
+    emission = np.array([m.emission for m in mats], float)
+
+    light_type, light_pos, light_seg, light_value, power = [], [], [], [], []
+    for l in scene.lights:
+        if l.intensity > 0:
+            light_type.append(sd.POINT_LIGHT)
+            light_pos.append(l.position)
+            light_seg.append(-1)
+            light_value.append(l.intensity)
+            power.append(2 * np.pi * l.intensity)
+    seg_light = np.full(len(seg_a), -1, dtype=np.int64)
+    for i in range(len(seg_a)):
+        m = seg_mat[i]
+        sides = emit_front[m] + emit_back[m]
+        if emission[m] > 0 and sides > 0:
+            seg_light[i] = len(light_type)
+            light_type.append(sd.SEGMENT_LIGHT)
+            light_pos.append(0.5 * (seg_a[i] + seg_b[i]))
+            light_seg.append(i)
+            light_value.append(emission[m])
+            power.append(2 * emission[m] * seg_len[i] * sides)
+    power = np.array(power, dtype=np.float64)
+    light_prob = power / power.sum()
+    light_cdf = np.cumsum(light_prob)
+    light_cdf[-1] = 1.0
+
+    bvh = build_bvh(f64(seg_a), f64(seg_b))
+    lo, hi = scene.bounds()
+    size = float(np.hypot(*(hi - lo)))
+    cam = scene.camera
+    thin = cam.type == "thin_lens"
+    return sd.SceneData(
+        seg_a=f64(seg_a), seg_b=f64(seg_b), seg_n=f64(seg_n), seg_len=f64(seg_len),
+        seg_mat=i64(seg_mat), seg_light=i64(seg_light),
+        mat_type=i64([mtype[m.type] for m in mats]),
+        mat_albedo=f64([m.reflectance if m.type == "mirror" else m.albedo for m in mats]),
+        mat_ior=f64([m.ior for m in mats]), mat_ior_out=f64([m.ior_outside for m in mats]),
+        mat_exponent=f64([m.exponent for m in mats]), mat_emission=f64(emission),
+        mat_emit_front=f64(emit_front), mat_emit_back=f64(emit_back),
+        light_type=i64(light_type), light_pos=f64(np.reshape(light_pos, (-1, 2))),
+        light_seg=i64(light_seg), light_value=f64(light_value), light_prob=f64(light_prob),
+        light_cdf=f64(light_cdf),
+        bvh_min=bvh.node_min, bvh_max=bvh.node_max, bvh_left=bvh.node_left,
+        bvh_start=bvh.node_start, bvh_count=bvh.node_count, bvh_prims=bvh.prims,
+        cam_type=sd.THIN_LENS if thin else sd.PINHOLE,
+        cam_pos=f64(cam.position), cam_dir=f64(cam.direction), cam_right=f64(cam.right),
+        cam_tan_half=float(cam.tan_half), cam_pixels=int(cam.pixels),
+        cam_du=float(cam.pixel_width), cam_aperture=float(cam.aperture) if thin else 0.0,
+        cam_focus=float(cam.focus_distance) if thin else 1.0,
+        eps=1e-9 * max(size, 1e-300), scene_size=size,
+    )

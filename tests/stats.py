@@ -1,0 +1,42 @@
+"""Shared statistical assertions for render results against exact references."""
+
+import numpy as np
+
+from flatland.testing import chi2_sf, z_score
+
+Z_MAX = 4.0      # |mean − ref| < 4σ for each technique's pixel mean
+P_MIN = 1e-4     # per-pixel χ² of the z-scores
+
+
+def assert_techniques_match(result, reference, label="", unable=()):
+    """Every technique that can sample matches ``reference`` [P]; the others are exactly 0.
+
+    ``unable`` lists techniques s that the scene as a whole allows but that cannot
+    sample the particular paths of this length (a mirror at every connection): they
+    too must be exactly 0.
+
+    Two checks per technique: the image mean against the reference mean within 4σ
+    (σ from the per-pixel standard errors, which for light tracing overestimates it:
+    one light path lands in one pixel, so pixels are negatively correlated), and
+    Σ_j z_j² against χ²_P, where z_j are the per-pixel z-scores.  Pixels whose
+    estimate has zero variance (s = 0 in the furnace is exact) must equal the
+    reference to rounding.
+    """
+    reference = np.broadcast_to(np.asarray(reference, dtype=float), result.unweighted.shape[1:])
+    for i, s in enumerate(result.s):
+        img, err = result.unweighted[i], result.unweighted_stderr[i]
+        where = f"{label} k={result.length} s={s} t={result.t[i]}"
+        if not result.can_sample[i] or s in unable:
+            assert not img.any(), f"{where}: cannot sample but image is non-zero"
+            continue
+        assert np.all(np.isfinite(img)) and np.all(np.isfinite(err)), where
+        P = len(img)
+        z_mean = z_score(img.mean(), reference.mean(), np.sqrt((err ** 2).sum()) / P)
+        assert abs(z_mean) < Z_MAX, f"{where}: mean {img.mean():.6g} vs {reference.mean():.6g}, z = {z_mean:.2f}"
+        z = z_score(img, reference, err)
+        assert np.all(np.isfinite(z)), f"{where}: zero-variance pixels differ from the reference: {img} vs {reference}"
+        varied = err > 0
+        if varied.sum() >= 2:
+            chi2 = float((z[varied] ** 2).sum())
+            p = chi2_sf(chi2, int(varied.sum()))
+            assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"

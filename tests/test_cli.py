@@ -1,0 +1,92 @@
+"""The command line as a newcomer uses it: renders, outputs, and clear errors."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run(*args, cwd=None):
+    # the source tree first on the path, so the test exercises this checkout, installed or not
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "-m", "flatland.cli", *args], capture_output=True,
+                          text=True, cwd=cwd, timeout=600, env=env)
+
+
+def test_render_png_and_npz(tmp_path):
+    png = tmp_path / "f.png"
+    r = run("render", "furnace", "--length", "3", "--spp", "16", "--out", str(png))
+    assert r.returncode == 0, r.stderr
+    img = Image.open(png)
+    assert img.width > 600 and img.height > 150
+    npz = tmp_path / "f.npz"
+    r = run("render", "furnace", "--length", "3", "--spp", "16", "--seed", "5", "--out", str(npz), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == ""
+    data = np.load(npz)
+    assert list(data["s"]) == [0, 1, 2, 3, 4]
+    assert data["unweighted"].shape == (5, data["unweighted"].shape[1])
+    assert data["unweighted_stderr"].shape == data["unweighted"].shape
+    assert data["can_sample"].dtype == bool and list(data["can_sample"]) == [True, True, True, True, False]
+    assert np.isfinite(data["unweighted"]).all()
+
+
+def _bad_scene(tmp_path, text):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    return p
+
+
+GOOD = """
+[camera]
+position = [0.0, 0.0]
+look_at = [0.0, 1.0]
+pixels = 8
+[materials.wall]
+type = "diffuse"
+albedo = 0.5
+[[shapes]]
+points = [[-1.0, 1.0], [1.0, 1.0]]
+material = "wall"
+[[lights]]
+type = "point"
+position = [0.0, 0.5]
+intensity = 1.0
+"""
+
+
+@pytest.mark.parametrize("change,expect", [
+    (("pixels = 8", "pixels = 0"), "pixels"),
+    (("position = [0.0, 0.0]\n", ""), "position"),
+    (('material = "wall"', 'material = "wal"'), "wal"),
+    (("[[-1.0, 1.0], [1.0, 1.0]]", "[[1.0, 1.0], [1.0, 1.0]]"), "zero-length"),
+    (("[[-1.0, 1.0], [1.0, 1.0]]", "[[-1.0, nan], [1.0, 1.0]]"), "finite"),
+    (('type = "diffuse"', 'type = "velvet"'), "velvet"),
+    (("albedo = 0.5", "albedo = 1.5"), "albedo"),
+])
+def test_bad_input_is_one_clear_line(tmp_path, change, expect):
+    p = _bad_scene(tmp_path, GOOD.replace(*change))
+    r = run("render", str(p), "--length", "2", "--spp", "1")
+    assert r.returncode == 2
+    assert expect in r.stderr
+    assert "Traceback" not in r.stderr and "numba" not in r.stderr.lower()
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("args,expect", [
+    (("--length", "0"), "--length"), (("--spp", "0"), "--spp"), (("--out", "x.jpg"), ".jpg")])
+def test_bad_settings(tmp_path, args, expect):
+    r = run("render", "furnace", "--spp", "1", *args, cwd=tmp_path)
+    assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unknown_scene_lists_builtins():
+    r = run("render", "no_such_scene")
+    assert r.returncode == 2 and "cornell" in r.stderr

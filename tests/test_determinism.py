@@ -1,0 +1,45 @@
+"""The same seed gives the same image bit for bit, with 1 thread and with all threads."""
+
+import subprocess
+import sys
+
+import numba
+import numpy as np
+import pytest
+
+from flatland import Camera, Material, PointLight, Scene, Shape
+from flatland.render import render_lengths
+
+SCENE = Scene(
+    camera=Camera(position=(0.0, -0.8), look_at=(0.0, 1.0), fov=90, pixels=24, type="thin_lens",
+                  aperture=0.1, focus_distance=1.0),
+    materials={"wall": Material("wall", albedo=0.7), "lamp": Material("lamp", albedo=0.2, emission=3.0),
+               "gloss": Material("gloss", type="glossy", albedo=0.8, exponent=50.0),
+               "glass": Material("glass", type="dielectric", ior=1.5)},
+    shapes=[Shape(points=[[-1, -1], [1, -1], [1, 1], [-1, 1]], materials=["wall", "gloss", "wall", "wall"], closed=True),
+            Shape(points=[[-0.2, 0.9], [0.2, 0.9]], materials="lamp"),
+            Shape(points=[[-0.3, 0.0], [0.3, 0.0], [0.0, 0.4]], materials="glass", closed=True)],
+    lights=[PointLight((0.5, 0.5), 1.0)])
+
+
+def _images(threads):
+    old = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        rs = render_lengths(SCENE, 1, 5, spp=40, seed=123)
+    finally:
+        numba.set_num_threads(old)
+    return np.concatenate([np.r_[r.unweighted.ravel(), r.unweighted_stderr.ravel()] for r in rs])
+
+
+def test_same_seed_same_bits_any_thread_count():
+    one = _images(1)
+    many = _images(numba.config.NUMBA_NUM_THREADS)
+    assert one.tobytes() == many.tobytes()
+    assert one.any()
+
+
+def test_different_seeds_differ():
+    a = render_lengths(SCENE, 3, 3, spp=8, seed=1)[0].unweighted
+    b = render_lengths(SCENE, 3, 3, spp=8, seed=2)[0].unweighted
+    assert not np.array_equal(a, b)
