@@ -24,13 +24,15 @@ PASS_BUDGET = 1 << 16
 
 @dataclass
 class TechniqueImages:
-    """Every technique s = 0 … k+1 of one path length k, unweighted.
+    """Every technique s = 0 … k+1 of one path length k.
 
-    ``unweighted[s, j]`` is technique s's estimate of the length-k part of pixel j
-    (W·m⁻¹·rad⁻¹, the mean radiance through the pixel), ``unweighted_stderr`` its
-    standard error, ``samples[s]`` the number of samples behind each pixel of it
-    (spp for techniques that start at the camera; P·spp for light tracing, t = 1,
-    and for t = 0, whose light sub-paths land in any pixel).
+    ``unweighted[s, j]`` is technique s's own estimate of the length-k part of pixel
+    j (W·m⁻¹·rad⁻¹, the mean radiance through the pixel), ``weighted[s, j]`` its
+    MIS-weighted contribution, and ``image[j]`` = Σ_s weighted[s, j] the combined
+    (bidirectional) estimate of the length-k image.  Each has a ``*_stderr``.
+    ``samples[s]`` is the number of samples behind each pixel of technique s (spp
+    for techniques that start at the camera; P·spp for light tracing, t = 1, and
+    for t = 0, whose light sub-paths land in any pixel).
     ``can_sample[s]`` is False for techniques that cannot sample any path of this
     scene (s = 0 without an area light, t = 0 without a lens, a connection with no
     non-delta surface to connect at): their images are exactly zero.
@@ -44,16 +46,55 @@ class TechniqueImages:
     t: np.ndarray
     unweighted: np.ndarray
     unweighted_stderr: np.ndarray
+    weighted: np.ndarray
+    weighted_stderr: np.ndarray
+    image: np.ndarray
+    image_stderr: np.ndarray
     can_sample: np.ndarray
     samples: np.ndarray
+    mis: str
+    beta: float
     seconds: float
     extra: dict = field(default_factory=dict)
 
+    @property
+    def weights(self) -> np.ndarray:
+        """Per-pixel MIS weight of each technique: weighted / unweighted (0 where both are 0)."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.unweighted != 0, self.weighted / np.where(self.unweighted != 0, self.unweighted, 1), 0.0)
+
+    @property
+    def shares(self) -> np.ndarray:
+        """Share of the combined pixel that each technique carries: weighted / image."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.image != 0, self.weighted / np.where(self.image != 0, self.image, 1), 0.0)
+
     def to_npz_dict(self) -> dict:
         return dict(s=self.s, t=self.t, unweighted=self.unweighted,
-                    unweighted_stderr=self.unweighted_stderr, can_sample=self.can_sample,
+                    unweighted_stderr=self.unweighted_stderr, weighted=self.weighted,
+                    weighted_stderr=self.weighted_stderr, image=self.image,
+                    image_stderr=self.image_stderr, can_sample=self.can_sample,
                     samples=self.samples, length=self.length, spp=self.spp, seed=self.seed,
-                    scene=self.scene, seconds=self.seconds, **self.extra)
+                    scene=self.scene, mis=self.mis, beta=self.beta, seconds=self.seconds,
+                    **self.extra)
+
+
+@dataclass
+class BPTImages:
+    """Bidirectional path tracing over lengths min_length … max_length.
+
+    ``lengths[i]`` holds every technique of one length; ``image`` = Σ over lengths
+    of their combined images, with ``image_stderr``.
+    """
+
+    lengths: list
+    image: np.ndarray
+    image_stderr: np.ndarray
+    seconds: float
+    independent: bool
+
+    def by_length(self, k: int) -> TechniqueImages:
+        return next(r for r in self.lengths if r.length == k)
 
 
 def can_sample(scene: Scene, length: int) -> np.ndarray:
@@ -84,12 +125,14 @@ def _check_settings(length: int, spp: int, seed: int, max_length: int = 64):
         raise SceneError("--seed", f"seed must be a whole number in 0 … 2^63 − 1, got {seed!r}")
 
 
-def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, progress: bool = False,
+def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
+               beta: float = 2.0, independent: bool = False, progress: bool = False,
                desc: str = "render"):
-    """Run the kernel in fixed passes and sum them; returns per-pixel sums.
+    """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
-    Returns (pix_sum, pix_sq, splat_sum, splat_sq) with shapes
-    [kmax+1, kmax+2, P] and [kmax+1, 2, P].
+    Returns (tech, splat, own, image_splat, cross) summed over passes and chunks:
+    tech [4, K, S, P], splat [4, K, 2, P], own [2, K+1, P], image_splat [2, K+1, P],
+    cross [K+1, P].
     """
     from .kernels.render import render_pass
 
@@ -103,11 +146,12 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, progress: bool = F
         bar = tqdm(total=spp, desc=desc, unit="spp", leave=False)
     totals = None
     for offset, n in passes:
-        ps, pq, ss, sq, bad = render_pass(sd, kmin, kmax, n, offset, seed, n_chunks)
+        tech, splat, own, image_splat, cross, bad = render_pass(
+            sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent)
         if bad.sum():
             raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                "estimates; please report the scene and settings")
-        part = (ps, pq, ss.sum(axis=0), sq.sum(axis=0))
+        part = (tech, splat.sum(axis=0), own, image_splat.sum(axis=0), cross)
         totals = part if totals is None else tuple(a + b for a, b in zip(totals, part))
         if bar is not None:
             bar.update(n)
@@ -123,32 +167,73 @@ def mean_and_stderr(total, total_sq, n):
     return mean, np.sqrt(var / n)
 
 
-def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0,
-                      progress: bool = False, compiled=None) -> TechniqueImages:
-    """Every technique of path length ``length`` as its own unbiased estimator.
+def combined_image(own_sum, own_sq, splat_sum, splat_sq, cross, spp, n_pixels):
+    """I_j = mean of A over pixel j's units + mean of B_j over all units, and its stderr.
+
+    Var I_j = Var A / spp + Var B_j / N + 2 Cov(A, B_j) / N with N = P·spp: a unit's
+    own-pixel part A and its splat into the same pixel are correlated (they share a
+    light sub-path), every other pair of terms is independent.
+    """
+    N = spp * n_pixels
+    a_mean = own_sum / spp
+    b_mean = splat_sum / N
+    var_a = np.maximum(own_sq / spp - a_mean ** 2, 0.0) * (spp / max(spp - 1, 1))
+    var_b = np.maximum(splat_sq / N - b_mean ** 2, 0.0) * (N / max(N - 1, 1))
+    cov = (cross / spp - a_mean * b_mean) * (spp / max(spp - 1, 1))
+    var = np.maximum(var_a / spp + var_b / N + 2 * cov / N, 0.0)
+    return a_mean + b_mean, np.sqrt(var)
+
+
+def _heuristic(mis: str, beta: float):
+    from .kernels.mis import HEURISTICS
+    if mis not in HEURISTICS:
+        raise SceneError("--mis", f"unknown heuristic {mis!r}; expected one of {', '.join(HEURISTICS)}")
+    if not (isinstance(beta, (int, float)) and np.isfinite(beta) and beta > 0):
+        raise SceneError("--beta", f"the power heuristic's exponent must be a positive number, got {beta!r}")
+    return HEURISTICS[mis]
+
+
+def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, mis: str = "balance",
+                      beta: float = 2.0, progress: bool = False, compiled=None,
+                      independent: bool = False) -> TechniqueImages:
+    """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
-    technique is evaluated on every pair (its estimate is unbiased on its own).
+    technique is evaluated on every pair (each technique's estimate is unbiased on
+    its own, and so is their MIS combination).  ``independent=True`` gives every
+    technique its own sub-paths instead.
     """
-    return render_lengths(scene, length, length, spp, seed, progress, compiled)[0]
+    return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
+                      independent).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
-                   seed: int = 0, progress: bool = False, compiled=None) -> list[TechniqueImages]:
-    """Every technique of every length min_length … max_length, from the same sub-paths.
+                   seed: int = 0, mis: str = "balance", beta: float = 2.0,
+                   progress: bool = False, compiled=None) -> list[TechniqueImages]:
+    """Every technique of every length min_length … max_length, from the same sub-paths."""
+    return render_bpt(scene, min_length, max_length, spp, seed, mis, beta, progress, compiled).lengths
 
-    One camera and one light sub-path per sample serve every length; each length's
-    techniques are unbiased on their own (the lengths share samples, so they are
-    correlated with each other).
+
+def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, seed: int = 0,
+               mis: str = "balance", beta: float = 2.0, progress: bool = False, compiled=None,
+               independent: bool = False) -> BPTImages:
+    """Bidirectional path tracing of lengths min_length … max_length.
+
+    With sub-path reuse (the default), one camera and one light sub-path per sample
+    serve every technique of every length; with ``independent=True`` every technique
+    samples its own.  Both are unbiased; the lengths' images and their sum are
+    returned with standard errors.
     """
     _check_settings(min_length, spp, seed)
     _check_settings(max_length, spp, seed)
     if min_length > max_length:
         raise SceneError("--length", f"minimum length {min_length} exceeds maximum {max_length}")
+    heuristic = _heuristic(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
     P = sd.cam_pixels
     start = time.perf_counter()
-    pix_sum, pix_sq, splat_sum, splat_sq = run_passes(sd, min_length, max_length, spp, seed, progress)
+    tech, splat, own, image_splat, cross = run_passes(
+        sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress)
     seconds = time.perf_counter() - start
     out = []
     for k in range(min_length, max_length + 1):
@@ -156,16 +241,20 @@ def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16
         s = np.arange(S)
         t = k + 1 - s
         samples = np.where(t <= 1, spp * P, spp)
-        unweighted = np.zeros((S, P))
-        stderr = np.zeros((S, P))
+        est = np.zeros((4, S, P))   # unweighted, its stderr, weighted, its stderr
         for si in range(S):
-            if t[si] <= 1:
-                total, total_sq = splat_sum[k, t[si]], splat_sq[k, t[si]]
-            else:
-                total, total_sq = pix_sum[k, si], pix_sq[k, si]
-            unweighted[si], stderr[si] = mean_and_stderr(total, total_sq, samples[si])
-        out.append(TechniqueImages(scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
-                                   unweighted=unweighted, unweighted_stderr=stderr,
-                                   can_sample=can_sample(scene, k), samples=samples,
-                                   seconds=seconds))
-    return out
+            src = splat[:, k, t[si]] if t[si] <= 1 else tech[:, k, si]
+            est[0, si], est[1, si] = mean_and_stderr(src[0], src[1], samples[si])
+            est[2, si], est[3, si] = mean_and_stderr(src[2], src[3], samples[si])
+        image, image_err = combined_image(own[0, k], own[1, k], image_splat[0, k],
+                                          image_splat[1, k], cross[k], spp, P)
+        out.append(TechniqueImages(
+            scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
+            unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
+            image=image, image_stderr=image_err, can_sample=can_sample(scene, k), samples=samples,
+            mis=mis, beta=float(beta), seconds=seconds))
+    K = max_length + 1
+    image, image_err = combined_image(own[0, K], own[1, K], image_splat[0, K], image_splat[1, K],
+                                      cross[K], spp, P)
+    return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=seconds,
+                     independent=independent)

@@ -228,6 +228,27 @@ def bsdf_sample(sd, m, nx, ny, wox, woy, mode, state):
 
 
 @numba.njit(cache=True)
+def delta_measure(sd, m, nx, ny, wx, wy):
+    """η(w's side) |cos θ_w|: the measure in which a delta vertex's "pdf" is stated.
+
+    A delta vertex has no density in plane angle, only a discrete probability P of
+    its event.  MIS needs ratios of path pdfs in which one technique samples the
+    specular edge forward and another backward, so both deltas must be written in
+    the same measure.  In 2D, Snell's law η_i sin θ_i = η_t sin θ_t gives
+    η_i cos θ_i dθ_i = η_t cos θ_t dθ_t: the measure dμ = η |cos θ| dθ is preserved
+    by refraction (and trivially by reflection).  A delta written in μ is therefore
+    the same on both sides of the vertex, and the density of the event in plane
+    angle is P · η |cos θ| · δ_μ.  The sub-paths record P · delta_measure for the
+    delta vertex's forward and reverse directions; the δ_μ factors cancel in every
+    ratio MIS takes.  (Mirror: η = 1 on both sides.)
+    """
+    c = abs(nx * wx + ny * wy)
+    if sd.mat_type[m] == DIELECTRIC:
+        return c * (sd.mat_ior_out[m] if nx * wx + ny * wy > 0.0 else sd.mat_ior[m])
+    return c
+
+
+@numba.njit(cache=True)
 def delta_pdf_rev(sd, m, nx, ny, wox, woy, wix, wiy):
     """Probability of the reverse delta event (from wi back to wo).
 

@@ -13,7 +13,11 @@ import numpy as np
 from .bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .camera import camera_sample_ray
 from .lights import sample_light_direction, sample_light_point
+from .mis import all_weights, mis_weight
 from .rng import seed_stream
+from .subpath import (F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y, NF, NI, NL, camera_subpath,
+                      light_subpath)
+from .techniques import technique_contribution
 
 
 @numba.njit(cache=True)
@@ -87,3 +91,66 @@ def sample_camera_batch(sd, pixel, seed, n):
         pdf_pos[i] = pp
         pdf_dir[i] = pd
     return ox, oy, angle, pdf_pos, pdf_dir
+
+
+@numba.njit(cache=True)
+def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
+    """n sub-path pairs through ``pixel``; for every technique s of length k the path
+    it builds, its unweighted contribution and its fast MIS weight.
+
+    Returns (pos [n, S, k+1, 2], seg [n, S, k+1], value [n, S], weight [n, S],
+    light [n, S], splat_pixel [n, S], weights_all [n, S, S]); seg is −1 at a light,
+    camera or lens vertex; value 0 where the technique built no path;
+    weights_all[i, s] the fast weights of every technique for technique s's path.
+    """
+    S = k + 2
+    maxv = k + 1
+    pos = np.zeros((n, S, k + 1, 2))
+    seg = np.full((n, S, k + 1), -1, dtype=np.int64)
+    value = np.zeros((n, S))
+    weight = np.zeros((n, S))
+    light = np.full((n, S), -1, dtype=np.int64)
+    splat_pixel = np.full((n, S), -1, dtype=np.int64)
+    weights_all = np.zeros((n, S, S))
+    Lf = np.zeros((maxv, NF))
+    Li = np.zeros((maxv, NI), dtype=np.int64)
+    Cf = np.zeros((maxv, NF))
+    Ci = np.zeros((maxv, NI), dtype=np.int64)
+    lf = np.zeros((maxv, NL))
+    li = np.full(maxv, -1, dtype=np.int64)
+    no_lf = np.zeros((0, NL))
+    no_li = np.zeros(0, dtype=np.int64)
+    pf = np.zeros(S)
+    pr = np.zeros(S)
+    dl = np.zeros(S, dtype=np.int64)
+    logp = np.zeros(S)
+    valid = np.zeros(S, dtype=np.bool_)
+    state = np.zeros(1, dtype=np.uint64)
+    for i in range(n):
+        seed_stream(state, seed, pixel, i)
+        nC = camera_subpath(sd, pixel, state, maxv, Cf, Ci, no_lf, no_li)
+        nL = light_subpath(sd, state, maxv, Lf, Li, lf, li)
+        for s in range(S):
+            v, pix = technique_contribution(sd, k, s, Lf, Li, nL, Cf, Ci, nC, lf, li, pixel)
+            if v == 0.0:
+                continue
+            value[i, s] = v
+            splat_pixel[i, s] = pix
+            weight[i, s] = mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, pf, pr, dl,
+                                      logp, valid)
+            all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, weights_all[i, s])
+            t = k + 1 - s
+            for q in range(k + 1):
+                if q < s:
+                    pos[i, s, q, 0] = Lf[q, F_PX]
+                    pos[i, s, q, 1] = Lf[q, F_PY]
+                    seg[i, s, q] = Li[q, I_SEG]
+                elif t == 0:  # x_k on the lens
+                    pos[i, s, q, 0] = lf[k, L_X]
+                    pos[i, s, q, 1] = lf[k, L_Y]
+                else:
+                    pos[i, s, q, 0] = Cf[k - q, F_PX]
+                    pos[i, s, q, 1] = Cf[k - q, F_PY]
+                    seg[i, s, q] = Ci[k - q, I_SEG]
+            light[i, s] = Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
+    return pos, seg, value, weight, light, splat_pixel, weights_all

@@ -16,8 +16,10 @@ Recorded per vertex i:
   when the vertex is used.
 * ``F_PDF_FWD``: the area density (m⁻¹) with which the walk sampled vertex i from
   vertex i−1: p_A(x_i) = p_σ(ω) |cos θ_i| / ‖x_i − x_{i−1}‖ (CONVENTIONS.md).  At
-  vertex 0 it is the light's or camera's position pdf.  After a delta vertex p_σ
-  is the discrete probability of the specular event (the delta itself is implied).
+  vertex 0 it is the light's or camera's position pdf.  After a delta vertex, p_σ
+  is the discrete probability P of the specular event times ``delta_measure``
+  (η |cos θ| of the sampled direction; see bsdf.delta_measure): the delta itself,
+  written in the refraction-invariant measure, cancels in MIS ratios.
 * ``F_PDF_REV``: the area density of sampling vertex i from vertex i+1 by a walk
   going the other way (0 where that is impossible: a point light, a pinhole).
 * ``I_DELTA``: 1 if scattering at the vertex is a Dirac delta (mirror,
@@ -33,7 +35,8 @@ import math
 import numba
 import numpy as np
 
-from .bsdf import IMPORTANCE, RADIANCE, bsdf_pdf, bsdf_sample, delta_pdf_rev, is_delta
+from .bsdf import (IMPORTANCE, RADIANCE, bsdf_pdf, bsdf_sample, delta_measure, delta_pdf_rev,
+                   is_delta)
 from .camera import camera_importance, camera_sample_ray, intersect_lens
 from .geometry import intersect
 from .lights import emitted, light_cos, sample_light_direction, sample_light_point
@@ -126,7 +129,9 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode,
             break
         # density of going back: vertex p sampled from this vertex along −w
         if delta:
-            pdf_back = delta_pdf_rev(sd, m, nx, ny, wox, woy, nwx, nwy)
+            pdf_back = delta_pdf_rev(sd, m, nx, ny, wox, woy, nwx, nwy) \
+                * delta_measure(sd, m, nx, ny, wox, woy)
+            pdf = pdf * delta_measure(sd, m, nx, ny, nwx, nwy)
         else:
             pdf_back = bsdf_pdf(sd, m, nx, ny, nwx, nwy, wox, woy)
         vf[p, F_PDF_REV] = pdf_back * reverse_cos(sd, vf, vi, p, wx, wy) / t

@@ -1,0 +1,262 @@
+"""Multiple importance sampling weights for the techniques of one path.
+
+The pdf of technique s for the path x̄ = x_0 … x_k (x_0 on a light, x_k on the
+camera) is
+
+    p_s(x̄) = ∏_{i<s} p→(x_i) · ∏_{i≥s} p←(x_i),
+
+with p→(x_i) the area density of sampling x_i from x_{i−1} walking away from the
+light (p→(x_0): the light's position pdf) and p←(x_i) that of sampling it from
+x_{i+1} walking away from the camera (p←(x_k): the camera's position pdf).
+Neighbouring techniques differ in one vertex only:
+
+    p_{s+1} / p_s = p→(x_s) / p←(x_s).                                    (1)
+
+So, from the 2(k+1) numbers p→, p← of the path, every p_{s'}/p_s follows by a
+running product along the path (pbrt's and SmallVCM's idea; here in logarithms,
+so that no product can overflow or underflow and no 0/0 can arise: a zero pdf
+is log 0 = −∞, a technique with zero probability).  The sub-paths record p→ and
+p← at their vertices (subpath.py); the four values that depend on the connection
+— p←(y_{s−1}), p←(y_{s−2}), p→(z_{t−1}), p→(z_{t−2}) — are computed when
+connecting.
+
+Which techniques can sample x̄ at all is decided by flags, never by a zero pdf:
+technique s' (connection x_{s'−1} x_{s'}) needs both end points to be non-delta;
+s' = 0 needs x_0 on an area light (not a point light); s' = k+1 needs a lens
+(not a pinhole).  A delta vertex elsewhere on the path is no obstacle: its
+forward and reverse "pdfs" (discrete probability × η|cos θ|, see
+bsdf.delta_measure) appear once in the numerator and once in the denominator of
+every ratio that crosses it.
+
+Sample counts.  Techniques with t ≥ 2 (and s = 0) spend one sample per pixel
+sample; light tracing (t = 1) and t = 0 spend theirs over the whole image, P of
+them per pixel sample, landing in any pixel.  The heuristics therefore compare
+n_s p_s with n_s = P for t ≤ 1 and 1 otherwise (Veach's multi-sample model):
+
+    balance  w_s = n_s p_s / Σ n_i p_i
+    power    w_s = (n_s p_s)^β / Σ (n_i p_i)^β
+    maximum  w_s = 1 if n_s p_s is the largest (ties share equally), else 0
+    uniform  w_s = 1 / (number of techniques that can sample x̄)
+    none     w_s = 1 (each technique's own estimate; their sum is not an image)
+"""
+
+import math
+
+import numba
+import numpy as np
+
+from .bsdf import bsdf_pdf
+from .camera import camera_pdf_dir, camera_pdf_pos
+from .lights import light_pdf_dir, light_pdf_pos
+from .scenedata import POINT_LIGHT, THIN_LENS
+from .subpath import (F_NX, F_NY, F_PDF_FWD, F_PDF_REV, F_PX, F_PY, F_WX, F_WY, I_DELTA,
+                      I_KIND, I_LIGHT, I_MAT, L_PDF_FWD, L_X, L_Y, LIGHT_VERTEX,
+                      SURFACE_VERTEX, reverse_cos)
+
+BALANCE = 0
+POWER = 1
+MAXIMUM = 2
+UNIFORM = 3
+NONE = 4
+HEURISTICS = {"balance": BALANCE, "power": POWER, "max": MAXIMUM, "uniform": UNIFORM, "none": NONE}
+
+
+@numba.njit(cache=True)
+def _log(x):
+    return math.log(x) if x > 0.0 else -math.inf
+
+
+@numba.njit(cache=True)
+def technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid):
+    """log(p_{s'}/p_s) for every s' = 0 … k+1 by the ratios (1), and which s' can sample.
+
+    ``pf[i]``, ``pr[i]`` are p→(x_i), p←(x_i); ``delta[i]`` flags delta vertices.
+    Writes ``logp[s']`` (−inf where p_{s'} = 0) and ``valid[s']``.
+    """
+    logp[s] = 0.0
+    for sp in range(s + 1, k + 2):
+        num = _log(pf[sp - 1])
+        den = _log(pr[sp - 1])
+        logp[sp] = -math.inf if den == -math.inf else logp[sp - 1] + num - den
+    for sp in range(s - 1, -1, -1):
+        num = _log(pr[sp])
+        den = _log(pf[sp])
+        logp[sp] = -math.inf if den == -math.inf else logp[sp + 1] + num - den
+    for sp in range(k + 2):
+        if sp == 0:
+            ok = not x0_point
+        elif sp == k + 1:
+            ok = not xk_pinhole
+        else:
+            ok = delta[sp - 1] == 0 and delta[sp] == 0
+        valid[sp] = ok and logp[sp] > -math.inf
+
+
+@numba.njit(cache=True)
+def weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, n_pixels):
+    """The weight of technique s from log(p_{s'}/p_s) and validity (see module doc)."""
+    if heuristic == NONE:
+        return 1.0
+    if not valid[s]:
+        return 0.0
+    log_np = math.log(n_pixels)
+    own = log_np if k + 1 - s <= 1 else 0.0
+    if heuristic == UNIFORM:
+        n = 0
+        for sp in range(k + 2):
+            if valid[sp]:
+                n += 1
+        return 1.0 / n
+    if heuristic == MAXIMUM:
+        best = -math.inf
+        for sp in range(k + 2):
+            if valid[sp]:
+                v = logp[sp] + (log_np if k + 1 - sp <= 1 else 0.0)
+                best = max(best, v)
+        mine = own  # logp[s] = 0
+        if mine < best:
+            return 0.0
+        ties = 0
+        for sp in range(k + 2):
+            if valid[sp] and logp[sp] + (log_np if k + 1 - sp <= 1 else 0.0) == best:
+                ties += 1
+        return 1.0 / ties
+    b = 1.0 if heuristic == BALANCE else beta
+    # w_s = 1 / Σ_{s'} exp(b (log p_{s'}/p_s + log n_{s'} − log n_s)), the s' = s term being 1
+    total = 0.0
+    for sp in range(k + 2):
+        if valid[sp]:
+            x = b * (logp[sp] + (log_np if k + 1 - sp <= 1 else 0.0) - own)
+            total += math.exp(min(x, 700.0))
+    return 1.0 / total
+
+
+@numba.njit(cache=True)
+def _cos_at(vf, i, wx, wy):
+    return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
+
+
+@numba.njit(cache=True)
+def gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta):
+    """Fill p→, p← and delta flags of technique s's path from the two sub-paths.
+
+    Light vertices are x_i = y_i (i < s), camera vertices x_i = z_{k−i} (i ≥ s).
+    The values that depend on the connection are recomputed here; the rest are
+    the ones recorded by the walks.  Returns (x0_point, xk_pinhole).
+    """
+    t = k + 1 - s
+    for i in range(s):
+        pf[i] = Lf[i, F_PDF_FWD]
+        pr[i] = Lf[i, F_PDF_REV]
+        delta[i] = Li[i, I_DELTA]
+    for i in range(s, k + 1):
+        z = k - i
+        pr[i] = Cf[z, F_PDF_FWD]
+        pf[i] = Cf[z, F_PDF_REV]
+        delta[i] = Ci[z, I_DELTA]
+    xk_pinhole = sd.cam_type != THIN_LENS
+    if s == 0:
+        # x_0 = z_k lies on an emitter; as a light sample it has p→(x_0) = p_A, and
+        # x_1 would follow from its emission pdf
+        light = Ci[k, I_LIGHT]
+        pf[0] = light_pdf_pos(sd, light)
+        wx, wy = Cf[k, F_WX], Cf[k, F_WY]
+        dx = Cf[k - 1, F_PX] - Cf[k, F_PX]
+        dy = Cf[k - 1, F_PY] - Cf[k, F_PY]
+        dist = math.sqrt(dx * dx + dy * dy)
+        pf[1] = light_pdf_dir(sd, light, Cf[k, F_NX], Cf[k, F_NY], wx, wy) \
+            * reverse_cos(sd, Cf, Ci, k - 1, wx, wy) / dist
+        return False, xk_pinhole
+    x0_point = sd.light_type[Li[0, I_LIGHT]] == POINT_LIGHT
+    y = s - 1
+    if t == 0:
+        # x_k is the lens point the light sub-path's k-th ray entered
+        lx, ly = lf[k, L_X], lf[k, L_Y]
+        pf[k] = lf[k, L_PDF_FWD]
+        pr[k] = camera_pdf_pos(sd)
+        delta[k] = 0
+        dx = Lf[k - 1, F_PX] - lx
+        dy = Lf[k - 1, F_PY] - ly
+        dist = math.sqrt(dx * dx + dy * dy)
+        wx, wy = dx / dist, dy / dist  # from the lens toward y_{k-1}
+        pr[k - 1] = camera_pdf_dir(sd, wx, wy) * reverse_cos(sd, Lf, Li, k - 1, wx, wy) / dist
+        if k >= 2:
+            pr[k - 2] = _reverse_through(sd, Lf, Li, k - 1, wx, wy)
+        return x0_point, False
+    z = t - 1
+    dx = Cf[z, F_PX] - Lf[y, F_PX]
+    dy = Cf[z, F_PY] - Lf[y, F_PY]
+    dist = math.sqrt(dx * dx + dy * dy)
+    wx, wy = dx / dist, dy / dist  # from y_{s-1} toward z_{t-1}
+    # p←(y_{s−1}): sampled from z_{t−1} (its BSDF, or the camera if t = 1)
+    if Ci[z, I_KIND] == SURFACE_VERTEX:
+        pd = bsdf_pdf(sd, Ci[z, I_MAT], Cf[z, F_NX], Cf[z, F_NY], Cf[z, F_WX], Cf[z, F_WY], -wx, -wy)
+    else:
+        pd = camera_pdf_dir(sd, -wx, -wy)
+    pr[y] = pd * reverse_cos(sd, Lf, Li, y, wx, wy) / dist
+    # p←(y_{s−2}): sampled from y_{s−1} arriving from z_{t−1}
+    if s >= 2:
+        pr[y - 1] = _reverse_through(sd, Lf, Li, y, -wx, -wy)
+    # p→(z_{t−1}): sampled from y_{s−1} (its BSDF, or the light's emission if s = 1)
+    if Li[y, I_KIND] == LIGHT_VERTEX:
+        pd = light_pdf_dir(sd, Li[y, I_LIGHT], Lf[y, F_NX], Lf[y, F_NY], wx, wy)
+    else:
+        pd = bsdf_pdf(sd, Li[y, I_MAT], Lf[y, F_NX], Lf[y, F_NY], Lf[y, F_WX], Lf[y, F_WY], wx, wy)
+    pf[s] = pd * reverse_cos(sd, Cf, Ci, z, wx, wy) / dist
+    # p→(z_{t−2}): sampled from z_{t−1} arriving from y_{s−1}
+    if t >= 2:
+        pf[s + 1] = _reverse_through(sd, Cf, Ci, z, wx, wy)
+    return x0_point, xk_pinhole
+
+
+@numba.njit(cache=True)
+def _reverse_through(sd, vf, vi, v, ax, ay):
+    """Area density of vertex v−1 sampled from v's BSDF, the walk arriving along −a.
+
+    (ax, ay) is the unit direction from the *other* sub-path's end toward v, so the
+    arriving walk's wo at v is −a and the sampled direction points to v−1.
+    """
+    px = vf[v - 1, F_PX] - vf[v, F_PX]
+    py = vf[v - 1, F_PY] - vf[v, F_PY]
+    dist = math.sqrt(px * px + py * py)
+    ux, uy = px / dist, py / dist
+    pd = bsdf_pdf(sd, vi[v, I_MAT], vf[v, F_NX], vf[v, F_NY], -ax, -ay, ux, uy)
+    return pd * reverse_cos(sd, vf, vi, v - 1, ux, uy) / dist
+
+
+@numba.njit(cache=True)
+def mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta, logp, valid):
+    """MIS weight of technique s for the path it built from these sub-paths.
+
+    ``pf``, ``pr``, ``delta``, ``logp``, ``valid`` are scratch arrays of length ≥ k+2.
+    """
+    if heuristic == NONE:
+        return 1.0
+    x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid)
+    return weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, sd.cam_pixels)
+
+
+@numba.njit(cache=True)
+def all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, out):
+    """The weights w_{s'} of every technique s' for the path technique s built.
+
+    Same bookkeeping as :func:`mis_weight` (the ratios are re-based on each s'),
+    so Σ_{s'} w_{s'} = 1 can be checked on the fast code itself.
+    """
+    S = k + 2
+    pf = np.zeros(S)
+    pr = np.zeros(S)
+    delta = np.zeros(S, dtype=np.int64)
+    logp = np.zeros(S)
+    shifted = np.zeros(S)
+    valid = np.zeros(S, dtype=np.bool_)
+    x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid)
+    for sp in range(S):
+        if heuristic != NONE and not valid[sp]:
+            out[sp] = 0.0
+            continue
+        for q in range(S):
+            shifted[q] = logp[q] - logp[sp]
+        out[sp] = weight_from_log_pdfs(shifted, valid, k, sp, heuristic, beta, sd.cam_pixels)

@@ -1,0 +1,142 @@
+"""The slow, obviously correct reference for MIS: every p_s(x̄) from scratch.
+
+Given a complete path x̄ = x_0 … x_k (its points, the segments they lie on, the light
+x_0 belongs to), this computes for every technique s' the path pdf
+
+    p_{s'}(x̄) = ∏_{i<s'} p→(x_i) · ∏_{i≥s'} p←(x_i)
+
+directly, each factor evaluated afresh from the geometry with the same elementary
+pdfs the samplers use (``bsdf_pdf``, ``light_pdf_pos``, ``light_pdf_dir``,
+``camera_pdf_pos``, ``camera_pdf_dir``; a delta vertex's event probability times
+``delta_measure``), then the weights straight from their definitions.  No ratios,
+no recorded sub-path data: it shares nothing with the fast bookkeeping in
+``kernels/mis.py`` but the elementary pdfs, so the tests can hold one against the
+other.  Python loops, one path at a time: for tests and the inspector, not renders.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .kernels.bsdf import bsdf_pdf, delta_measure, delta_pdf_rev, is_delta
+from .kernels.camera import camera_pdf_dir, camera_pdf_pos
+from .kernels.lights import light_pdf_dir, light_pdf_pos
+from .kernels.mis import BALANCE, MAXIMUM, NONE, POWER, UNIFORM
+from .kernels.scenedata import POINT_LIGHT, THIN_LENS
+
+
+def _unit(a, b):
+    d = np.asarray(b, float) - np.asarray(a, float)
+    r = math.hypot(d[0], d[1])
+    return d / r, r
+
+
+class PathPdfs:
+    """p→(x_i), p←(x_i) and delta flags of one path, each computed from scratch."""
+
+    def __init__(self, sd, pos, seg, light):
+        self.sd = sd
+        self.pos = np.asarray(pos, float)
+        self.seg = np.asarray(seg, int)
+        self.light = int(light)
+        self.k = len(self.pos) - 1
+        k = self.k
+        self.point_light = sd.light_type[self.light] == POINT_LIGHT
+        self.pinhole = sd.cam_type != THIN_LENS
+        self.delta = np.array([i not in (0, k) and is_delta(sd, sd.seg_mat[self.seg[i]])
+                               for i in range(k + 1)], dtype=bool)
+        self.fwd = np.array([self._p_fwd(i) for i in range(k + 1)])
+        self.rev = np.array([self._p_rev(i) for i in range(k + 1)])
+
+    def normal(self, i):
+        if i == self.k:
+            return self.sd.cam_dir
+        if i == 0:
+            if self.point_light:
+                return np.zeros(2)
+            return self.sd.seg_n[self.sd.light_seg[self.light]]
+        return self.sd.seg_n[self.seg[i]]
+
+    def arrival_cos(self, i, w):
+        """|cos| at x_i for a walk arriving along w; 0 at a point light or a pinhole."""
+        if (i == 0 and self.point_light) or (i == self.k and self.pinhole):
+            return 0.0
+        n = self.normal(i)
+        return abs(n[0] * w[0] + n[1] * w[1])
+
+    def _scatter_pdf(self, v, frm, to):
+        """Density (rad⁻¹, or P·η|cos| for a delta) of going v → ``to`` having arrived from ``frm``."""
+        sd = self.sd
+        m = sd.seg_mat[self.seg[v]]
+        n = sd.seg_n[self.seg[v]]
+        wo, _ = _unit(self.pos[v], self.pos[frm])
+        wi, _ = _unit(self.pos[v], self.pos[to])
+        if is_delta(sd, m):
+            return delta_pdf_rev(sd, m, n[0], n[1], wi[0], wi[1], wo[0], wo[1]) \
+                * delta_measure(sd, m, n[0], n[1], wi[0], wi[1])
+        return bsdf_pdf(sd, m, n[0], n[1], wo[0], wo[1], wi[0], wi[1])
+
+    def _p_fwd(self, i):
+        """p→(x_i): x_i sampled from x_{i−1} by a walk that started at the light."""
+        sd = self.sd
+        if i == 0:
+            return light_pdf_pos(sd, self.light)
+        w, r = _unit(self.pos[i - 1], self.pos[i])
+        if i == 1:
+            n = self.normal(0)
+            pd = light_pdf_dir(sd, self.light, n[0], n[1], w[0], w[1])
+        else:
+            pd = self._scatter_pdf(i - 1, i - 2, i)
+        return pd * self.arrival_cos(i, w) / r
+
+    def _p_rev(self, i):
+        """p←(x_i): x_i sampled from x_{i+1} by a walk that started at the camera."""
+        sd = self.sd
+        k = self.k
+        if i == k:
+            return camera_pdf_pos(sd)
+        w, r = _unit(self.pos[i + 1], self.pos[i])
+        if i == k - 1:
+            pd = camera_pdf_dir(sd, w[0], w[1])
+        else:
+            pd = self._scatter_pdf(i + 1, i + 2, i)
+        return pd * self.arrival_cos(i, w) / r
+
+    def can_sample(self, s):
+        """Whether technique s can build this path at all (flags, not pdfs)."""
+        if s == 0:
+            return not self.point_light
+        if s == self.k + 1:
+            return not self.pinhole
+        return not self.delta[s - 1] and not self.delta[s]
+
+    def technique_pdf(self, s):
+        """p_s(x̄) as a plain product (fine for the short paths of the tests)."""
+        return float(np.prod(self.fwd[:s]) * np.prod(self.rev[s:]))
+
+
+def reference_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0) -> np.ndarray:
+    """w_s for every technique s = 0 … k+1 of the path, from the definitions.
+
+    Sample counts: n_s = P for techniques with t ≤ 1 (they land anywhere in the
+    image), 1 for the others (see kernels/mis.py).
+    """
+    path = PathPdfs(sd, pos, seg, light)
+    k = path.k
+    P = sd.cam_pixels
+    n = np.array([P if k + 1 - s <= 1 else 1 for s in range(k + 2)], float)
+    p = np.array([path.technique_pdf(s) if path.can_sample(s) else 0.0 for s in range(k + 2)])
+    able = p > 0
+    if heuristic == NONE:
+        return np.ones(k + 2)
+    if heuristic == UNIFORM:
+        return able / able.sum()
+    if heuristic == MAXIMUM:
+        best = (n * p).max()
+        top = able & (n * p == best)
+        return top / top.sum()
+    b = 1.0 if heuristic == BALANCE else beta
+    q = np.where(able, (n * p) ** b, 0.0)
+    return q / q.sum()

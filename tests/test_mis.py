@@ -1,0 +1,50 @@
+"""MIS weights: a partition of unity, in [0, 1], and equal to the slow reference.
+
+For random paths sampled in every built-in scene (and the reference scenes), for
+every heuristic, the fast weights (ratios of recorded pdfs along the path,
+kernels/mis.py) must equal the weights computed from scratch from p_s(x̄) for
+every technique (flatland.mis_reference) to 1e-9, and sum to 1 over the
+techniques that can sample the path.
+"""
+
+import numpy as np
+import pytest
+
+from flatland import builtin_names, compile_scene, load_scene
+from flatland.kernels.diagnostics import sample_technique_paths
+from flatland.kernels.mis import HEURISTICS, NONE
+from flatland.mis_reference import PathPdfs, reference_weights
+from flatland.reference import scenes as ref_scenes
+
+SCENES = {name: load_scene(name).with_camera(pixels=8) for name in builtin_names()}
+SCENES.update({"point_light_floor": ref_scenes.point_light_floor(), "light_two_walls": ref_scenes.light_two_walls(),
+               "mirror_lamp": ref_scenes.mirror_lamp()})
+
+
+@pytest.mark.parametrize("name", list(SCENES))
+def test_fast_weights_equal_the_slow_reference(name):
+    sd = compile_scene(SCENES[name])
+    checked = {k: _check_paths(sd, name, k) for k in (1, 2, 3, 5)}
+    assert sum(checked.values()) > 100, f"too few paths sampled to test anything: {checked}"
+
+
+def _check_paths(sd, name, k):
+    checked = 0
+    for pixel in range(0, sd.cam_pixels, 3):
+        paths = {h: sample_technique_paths(sd, k, pixel, 17, 60, code, 2.0) for h, code in HEURISTICS.items()}
+        pos, seg, value, _, light, _, _ = paths["balance"]
+        for i, s in zip(*np.nonzero(value)):
+            path = PathPdfs(sd, pos[i, s], seg[i, s], light[i, s])
+            assert path.can_sample(s)
+            for h, code in HEURISTICS.items():
+                fast, fast_all = paths[h][3][i, s], paths[h][6][i, s]
+                ref = reference_weights(sd, pos[i, s], seg[i, s], light[i, s], code, 2.0)
+                where = f"{name} k={k} s={s} {h}: path {pos[i, s].tolist()}"
+                assert fast == pytest.approx(ref[s], rel=1e-9, abs=1e-12), where
+                assert np.allclose(fast_all, ref, rtol=1e-9, atol=1e-12), where
+                assert np.all((fast_all >= 0) & (fast_all <= 1 + 1e-12)), where
+                if code != NONE:
+                    assert fast_all.sum() == pytest.approx(1.0, rel=1e-12), where
+                    assert not np.any(fast_all[[not path.can_sample(q) for q in range(k + 2)]]), where
+            checked += 1
+    return checked
