@@ -132,7 +132,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
 
     Returns (tech, splat, own, image_splat, cross) summed over passes and chunks:
     tech [4, K, S, P], splat [4, K, 2, P], own [2, K+1, P], image_splat [2, K+1, P],
-    cross [K+1, P].
+    cross [2, K+1, P].
     """
     from .kernels.render import render_pass
 
@@ -172,14 +172,16 @@ def combined_image(own_sum, own_sq, splat_sum, splat_sq, cross, spp, n_pixels):
 
     Var I_j = Var A / spp + Var B_j / N + 2 Cov(A, B_j) / N with N = P·spp: a unit's
     own-pixel part A and its splat into the same pixel are correlated (they share a
-    light sub-path), every other pair of terms is independent.
+    light sub-path), every other pair of terms is independent.  The covariance is
+    the sample covariance over pixel j's own units, (Σ A B − Σ A Σ B / spp)/(spp − 1),
+    whose noise cancels with A's (a mean of B over all units would not).
     """
     N = spp * n_pixels
     a_mean = own_sum / spp
     b_mean = splat_sum / N
     var_a = np.maximum(own_sq / spp - a_mean ** 2, 0.0) * (spp / max(spp - 1, 1))
     var_b = np.maximum(splat_sq / N - b_mean ** 2, 0.0) * (N / max(N - 1, 1))
-    cov = (cross / spp - a_mean * b_mean) * (spp / max(spp - 1, 1))
+    cov = (cross[0] - own_sum * cross[1] / spp) / max(spp - 1, 1)
     var = np.maximum(var_a / spp + var_b / N + 2 * cov / N, 0.0)
     return a_mean + b_mean, np.sqrt(var)
 
@@ -247,7 +249,7 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
             est[0, si], est[1, si] = mean_and_stderr(src[0], src[1], samples[si])
             est[2, si], est[3, si] = mean_and_stderr(src[2], src[3], samples[si])
         image, image_err = combined_image(own[0, k], own[1, k], image_splat[0, k],
-                                          image_splat[1, k], cross[k], spp, P)
+                                          image_splat[1, k], cross[:, k], spp, P)
         out.append(TechniqueImages(
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
@@ -255,6 +257,6 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
             mis=mis, beta=float(beta), seconds=seconds))
     K = max_length + 1
     image, image_err = combined_image(own[0, K], own[1, K], image_splat[0, K], image_splat[1, K],
-                                      cross[K], spp, P)
+                                      cross[:, K], spp, P)
     return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=seconds,
                      independent=independent)

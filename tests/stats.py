@@ -40,3 +40,19 @@ def assert_techniques_match(result, reference, label="", unable=()):
             chi2 = float((z[varied] ** 2).sum())
             p = chi2_sf(chi2, int(varied.sum()))
             assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"
+
+
+def assert_image_matches(image, stderr, reference, where=""):
+    """A combined image against a reference: image mean within 4σ and per-pixel χ²."""
+    reference = np.broadcast_to(np.asarray(reference, dtype=float), image.shape)
+    assert np.all(np.isfinite(image)) and np.all(np.isfinite(stderr)), where
+    P = len(image)
+    z_mean = z_score(image.mean(), reference.mean(), np.sqrt((stderr ** 2).sum()) / P)
+    assert abs(z_mean) < Z_MAX, f"{where}: mean {image.mean():.6g} vs {reference.mean():.6g}, z = {z_mean:.2f}"
+    z = z_score(image, reference, stderr)
+    assert np.all(np.isfinite(z)), f"{where}: zero-variance pixels differ from the reference"
+    varied = stderr > 0
+    if varied.sum() >= 2:
+        chi2 = float((z[varied] ** 2).sum())
+        p = chi2_sf(chi2, int(varied.sum()))
+        assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"

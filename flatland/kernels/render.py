@@ -24,7 +24,8 @@ length and of all lengths together.  The combined value of pixel j is
 I_j = (1/spp) Σ_{units of j} A + (1/(P spp)) Σ_{all units} B_j, where A is the unit's
 weighted sum over techniques with t ≥ 2 and B_j what its t ≤ 1 techniques splat
 into j.  A unit's A and B_j are correlated when it splats into its own pixel, so
-the cross sums Σ A·B_j over such units are kept as well (see render.py).
+the sums Σ A·B_j and Σ B_j over the units of pixel j are kept as well, for the
+sample covariance (see render.py).
 """
 
 import math
@@ -60,7 +61,8 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
       splat [C, 4, K, 2, P] the same for t = 1 (index 1) and t = 0 (index 0)
       own [2, K+1, P]       Σ A and Σ A² per length (index kmax+1: all lengths)
       image_splat [C, 2, K+1, P]  Σ B_j and Σ B_j²
-      cross [K+1, P]        Σ A·B_j over units that splat into their own pixel j
+      cross [2, K+1, P]     over the units of pixel j: Σ A·B_j and Σ B_j (B_j: what the
+                            unit splats into its own pixel)
       n_bad [C]             non-finite estimates (there must be none)
     """
     P = sd.cam_pixels
@@ -71,7 +73,7 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
     splat = np.zeros((n_chunks, 4, K, 2, P))
     own = np.zeros((2, K + 1, P))
     image_splat = np.zeros((n_chunks, 2, K + 1, P))
-    cross = np.zeros((K + 1, P))
+    cross = np.zeros((2, K + 1, P))
     n_bad = np.zeros(n_chunks, dtype=np.int64)
     for c in numba.prange(n_chunks):
         Lf = np.zeros((maxv, NF))
@@ -146,7 +148,8 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
                         image_splat[c, 0, k, len_pix[q]] += len_val[q]
                         image_splat[c, 1, k, len_pix[q]] += len_val[q] * len_val[q]
                         if len_pix[q] == j:
-                            cross[k, j] += A[k] * len_val[q]
+                            cross[0, k, j] += A[k] * len_val[q]
+                            cross[1, k, j] += len_val[q]
                 # the combined image of all lengths
                 own[0, K, j] += A[K]
                 own[1, K, j] += A[K] * A[K]
@@ -154,5 +157,6 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
                     image_splat[c, 0, K, spl_pix[q]] += spl_val[q]
                     image_splat[c, 1, K, spl_pix[q]] += spl_val[q] * spl_val[q]
                     if spl_pix[q] == j:
-                        cross[K, j] += A[K] * spl_val[q]
+                        cross[0, K, j] += A[K] * spl_val[q]
+                        cross[1, K, j] += spl_val[q]
     return tech, splat, own, image_splat, cross, n_bad
