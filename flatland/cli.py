@@ -1,6 +1,7 @@
 """The ``flatland`` command.
 
-    flatland render SCENE --length K --spp N --seed S --out FILE [--quiet]
+    flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--quiet]
+    flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
     flatland scenes                      # list the built-in scenes
 
 SCENE is a ``.toml`` file or the name of a built-in scene.  Bad input ends in one
@@ -26,34 +27,106 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="random seed, default 0")
     r.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
     r.add_argument("--out", "-o", default=None, help="output file: .png (strips) or .npz (arrays)")
+    _mis_arguments(r)
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
+
+    b = sub.add_parser("bpt", help="bidirectional path tracing of every length up to a maximum")
+    b.add_argument("scene", help="a .toml scene file or a built-in scene name")
+    b.add_argument("--max-length", "-K", type=int, default=6, help="longest path length, default 6")
+    b.add_argument("--min-length", type=int, default=1, help="shortest path length, default 1")
+    b.add_argument("--spp", type=int, default=64, help="samples per pixel, default 64")
+    b.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    b.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
+    b.add_argument("--independent", action="store_true",
+                   help="sample every technique's sub-paths independently (no sub-path reuse)")
+    b.add_argument("--compare", action="store_true",
+                   help="run with and without sub-path reuse and compare variance and cost")
+    b.add_argument("--out", "-o", default=None, help="output file: .png (strips) or .npz (arrays)")
+    _mis_arguments(b)
+    b.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
 
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
 
 
-def _render(args) -> int:
-    from . import load_scene
-    from .output import save_result
-    from .render import render_techniques
+def _mis_arguments(p):
+    p.add_argument("--mis", default="balance", choices=["balance", "power", "max", "uniform", "none"],
+                   help="MIS heuristic, default balance")
+    p.add_argument("--beta", type=float, default=2.0, help="power heuristic exponent, default 2")
 
-    if args.out and not args.out.endswith((".png", ".npz")):
-        raise SceneError("--out", f"unknown output type {args.out!r}: use a .png or .npz file")
+
+def _check_out(out):
+    if out and not out.endswith((".png", ".npz")):
+        raise SceneError("--out", f"unknown output type {out!r}: use a .png or .npz file")
+
+
+def _load(args):
+    from . import load_scene
     scene = load_scene(args.scene)
     if args.pixels is not None:
         scene = scene.with_camera(pixels=args.pixels)
+    return scene
+
+
+def _bpt(args) -> int:
+    from .output import save_bpt
+    from .render import compare_reuse, render_bpt
+
+    _check_out(args.out)
+    scene = _load(args)
+    if args.compare:
+        rows = compare_reuse(scene, args.min_length, args.max_length, args.spp, args.seed,
+                             args.mis, args.beta, progress=not args.quiet)
+        print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, {args.spp} spp, {args.mis} heuristic")
+        print(f"{'':>12} {'time (s)':>9} {'image mean':>11} {'variance/sample':>16} {'efficiency':>11}")
+        for name, r in rows.items():
+            print(f"{name:>12} {r['seconds']:9.3f} {r['mean']:11.5g} {r['variance']:16.4g} {r['efficiency']:11.4g}")
+        print("efficiency = 1 / (variance per sample × seconds per sample); both are unbiased")
+        return 0
+    result = render_bpt(scene, args.min_length, args.max_length, args.spp, args.seed, args.mis,
+                        args.beta, progress=not args.quiet, independent=args.independent)
+    if args.out:
+        save_bpt(result, args.out, scene.name)
+    if not args.quiet:
+        P = len(result.image)
+        print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, {args.spp} spp, "
+              f"{'independent' if args.independent else 'reuse'}, {args.mis}, {result.seconds:.2f} s")
+        for r in result.lengths:
+            err = (r.image_stderr ** 2).sum() ** 0.5 / P
+            print(f"  k={r.length:2d}  mean pixel {r.image.mean():.6g} ± {err:.2g}")
+        err = (result.image_stderr ** 2).sum() ** 0.5 / P
+        print(f"  all   mean pixel {result.image.mean():.6g} ± {err:.2g}")
+        if args.out:
+            print(f"wrote {args.out}")
+    return 0
+
+
+def _render(args) -> int:
+    from .output import save_result
+    from .render import render_techniques
+
+    _check_out(args.out)
+    scene = _load(args)
     result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
-                               progress=not args.quiet)
+                               mis=args.mis, beta=args.beta, progress=not args.quiet)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:
         print(f"{scene.name}: length {result.length}, {result.spp} spp, seed {result.seed}, "
               f"{result.seconds:.2f} s")
+        P = result.unweighted.shape[1]
+        print(f"  {'':10} {'unweighted':>22} {'weighted (' + result.mis + ')':>22}")
         for i, s in enumerate(result.s):
-            u = result.unweighted[i]
-            err = (result.unweighted_stderr[i] ** 2).sum() ** 0.5 / len(u)
+            u, w = result.unweighted[i], result.weighted[i]
+            eu = (result.unweighted_stderr[i] ** 2).sum() ** 0.5 / P
+            ew = (result.weighted_stderr[i] ** 2).sum() ** 0.5 / P
             tag = "" if result.can_sample[i] else "   (cannot sample)"
-            print(f"  s={s:2d} t={result.t[i]:2d}  mean pixel {u.mean():.6g} ± {err:.2g}{tag}")
+            print(f"  s={s:2d} t={result.t[i]:2d} {u.mean():12.6g} ± {eu:<8.2g} {w.mean():12.6g} ± {ew:<8.2g}{tag}")
+        err = (result.image_stderr ** 2).sum() ** 0.5 / P
+        print(f"  combined   {result.image.mean():12.6g} ± {err:.2g}")
+        if result.mis == "none":
+            print("  (--mis none: every weight is 1, so the 'combined' sum counts each path once per "
+                  "technique that can sample it; it is not an estimate of the image)")
         if args.out:
             print(f"wrote {args.out}")
     return 0
@@ -64,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "render":
             return _render(args)
+        if args.command == "bpt":
+            return _bpt(args)
         if args.command == "scenes":
             from . import builtin_names
             print("\n".join(builtin_names()))

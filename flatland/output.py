@@ -52,8 +52,9 @@ class Strip:
 
 
 def strip_figure(strips: list[Strip], title: str, white: float | None = None,
-                 width: int = 768, strip_height: int = 30, subtitle: str = "") -> Image.Image:
-    """Labelled strips, one per row, sharing one exposure."""
+                 width: int = 768, strip_height: int = 30, subtitle: str = "",
+                 gamma: bool = True) -> Image.Image:
+    """Labelled strips, one per row, sharing one exposure (``gamma=False``: linear grey)."""
     if white is None:
         white = auto_white([s.values for s in strips if s.values is not None])
     white = white if white > 0 else 1.0
@@ -80,7 +81,8 @@ def strip_figure(strips: list[Strip], title: str, white: float | None = None,
             draw.text(((box[0] + box[2]) // 2, y0 + strip_height // 2), "cannot sample",
                       font=f_note, fill=MUTED, anchor="mm")
         else:
-            v = srgb(np.asarray(s.values, dtype=float) / white)
+            x = np.asarray(s.values, dtype=float) / white
+            v = srgb(x) if gamma else np.round(255 * np.clip(x, 0, 1)).astype(np.uint8)
             row_img = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB")
             row_img = row_img.resize((width, strip_height), Image.NEAREST)
             img.paste(row_img, box[:2])
@@ -88,25 +90,93 @@ def strip_figure(strips: list[Strip], title: str, white: float | None = None,
         if s.note:
             draw.text((label_w + width + 12, y0 + strip_height // 2), s.note, font=f_note,
                       fill=MUTED, anchor="lm")
-    draw.text((12, H - 20), f"white = {white:.4g} W·m⁻¹·rad⁻¹ (shared exposure, sRGB)",
-              font=f_note, fill=MUTED)
+    if gamma:
+        draw.text((12, H - 20), f"white = {white:.4g} W·m⁻¹·rad⁻¹ (shared exposure, sRGB)",
+                  font=f_note, fill=MUTED)
     return img
 
 
-def technique_strips(result) -> list[Strip]:
+def _mean_note(values, stderr):
+    return f"mean {values.mean():.4g} ± {np.sqrt((stderr ** 2).sum()) / len(values):.2g}"
+
+
+def technique_label(s: int, t: int) -> str:
+    """The course's name for technique (s, t)."""
+    name = ""
+    if s == 0:
+        name = "  (hits light)"
+    elif t == 1:
+        name = "  (light tracing)"
+    elif t == 0:
+        name = "  (hits lens)"
+    elif s == 1:
+        name = "  (next event)"
+    return f"s={s} t={t}{name}"
+
+
+def technique_strips(result, which: str = "unweighted") -> list[Strip]:
     """One strip per technique of a :class:`~flatland.render.TechniqueImages`."""
     out = []
     for i, s in enumerate(result.s):
-        t = result.t[i]
-        name = {0: "  (hits light)"}.get(int(s), "")
-        if t == 1:
-            name = "  (light tracing)"
-        elif t == 0:
-            name = "  (hits lens)"
-        values = result.unweighted[i] if result.can_sample[i] else None
-        note = "" if values is None else f"mean {values.mean():.4g} ± {np.sqrt((result.unweighted_stderr[i] ** 2).sum()) / len(values):.2g}"
-        out.append(Strip(f"s={s} t={t}{name}", values, note))
+        values = getattr(result, which)[i] if result.can_sample[i] else None
+        err = getattr(result, which + "_stderr")[i]
+        note = "" if values is None else _mean_note(values, err)
+        out.append(Strip(technique_label(int(s), int(result.t[i])), values, note))
     return out
+
+
+def weight_strips(result) -> list[Strip]:
+    """Per-pixel MIS weight (weighted / unweighted) of each technique, in [0, 1]."""
+    w = result.weights
+    return [Strip(technique_label(int(s), int(result.t[i])), w[i] if result.can_sample[i] else None,
+                  "" if not result.can_sample[i] else f"share {result.shares[i].mean():.2f}")
+            for i, s in enumerate(result.s)]
+
+
+def technique_figure(result) -> Image.Image:
+    """Unweighted contributions, MIS weights, weighted contributions and the combined image."""
+    sub = f"{result.spp} spp, seed {result.seed}, {result.mis} heuristic, {result.seconds:.2f} s"
+    white = auto_white([result.unweighted[i] for i in range(len(result.s)) if result.can_sample[i]]
+                       + [result.image])
+    panels = [
+        strip_figure(technique_strips(result), f"{result.scene}, path length k = {result.length}: "
+                     "each technique's own estimate (unweighted)", white=white, subtitle=sub),
+        strip_figure(weight_strips(result), "MIS weight per pixel (weighted / unweighted; black 0, white 1)",
+                     white=1.0, gamma=False),
+        strip_figure(technique_strips(result, "weighted") + [
+            Strip("combined", result.image, _mean_note(result.image, result.image_stderr))],
+            "MIS-weighted contributions; they sum to the combined image", white=white),
+    ]
+    W = max(p.width for p in panels)
+    H = sum(p.height for p in panels)
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    y = 0
+    for p in panels:
+        img.paste(p, (0, y))
+        y += p.height
+    return img
+
+
+def save_bpt(result, path: str | Path, scene_name: str) -> Path:
+    """Write a :class:`~flatland.render.BPTImages` as .npz or .png (one strip per length)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".npz":
+        data = {"image": result.image, "image_stderr": result.image_stderr,
+                "lengths": np.array([r.length for r in result.lengths]),
+                "length_images": np.stack([r.image for r in result.lengths]),
+                "length_images_stderr": np.stack([r.image_stderr for r in result.lengths]),
+                "independent": result.independent, "seconds": result.seconds}
+        np.savez_compressed(path, **data)
+        return path
+    strips = [Strip(f"k = {r.length}", r.image, _mean_note(r.image, r.image_stderr)) for r in result.lengths]
+    strips.append(Strip("all lengths", result.image, _mean_note(result.image, result.image_stderr)))
+    first = result.lengths[0]
+    title = f"{scene_name}: bidirectional path tracing, lengths {first.length}…{result.lengths[-1].length}"
+    sub = (f"{first.spp} spp, seed {first.seed}, {first.mis} heuristic, "
+           f"{'independent techniques' if result.independent else 'sub-path reuse'}, {result.seconds:.2f} s")
+    strip_figure(strips, title, subtitle=sub).save(path)
+    return path
 
 
 def save_result(result, path: str | Path) -> Path:
@@ -117,9 +187,7 @@ def save_result(result, path: str | Path) -> Path:
     if path.suffix == ".npz":
         np.savez_compressed(path, **result.to_npz_dict())
     elif path.suffix == ".png":
-        title = f"{result.scene}: every technique of path length k = {result.length} (unweighted)"
-        sub = f"{result.spp} spp, seed {result.seed}, {result.seconds:.2f} s"
-        strip_figure(technique_strips(result), title, subtitle=sub).save(path)
+        technique_figure(result).save(path)
     else:
         from .errors import SceneError
         raise SceneError("--out", f"unknown output type {path.suffix!r}: use .npz or .png")

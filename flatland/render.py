@@ -260,3 +260,25 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
                                       cross[:, K], spp, P)
     return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=seconds,
                      independent=independent)
+
+
+def compare_reuse(scene: Scene, min_length: int, max_length: int, spp: int = 64, seed: int = 0,
+                  mis: str = "balance", beta: float = 2.0, progress: bool = False) -> dict:
+    """Sub-path reuse against independently sampled techniques, same spp and seed.
+
+    Returns, for "reuse" and "independent": seconds, the mean pixel value of the full
+    image, the mean per-pixel variance of one sample, and the efficiency
+    1 / (variance per sample × seconds per sample).  Both estimators are unbiased;
+    the course's point is that reuse buys speed (one pair of sub-paths serves every
+    technique), not robustness (MIS does that).
+    """
+    sd = compile_scene(scene)
+    render_bpt(scene, min_length, max_length, 1, seed, mis, beta, compiled=sd)  # compile, warm caches
+    out = {}
+    for name, independent in (("reuse", False), ("independent", True)):
+        r = render_bpt(scene, min_length, max_length, spp, seed, mis, beta, progress, sd, independent)
+        var = float(np.mean(r.image_stderr ** 2) * spp)
+        out[name] = dict(seconds=r.seconds, mean=float(r.image.mean()), variance=var,
+                         efficiency=(1.0 / (var * r.seconds / spp)) if var > 0 else float("inf"),
+                         result=r)
+    return out

@@ -36,6 +36,24 @@ def test_render_png_and_npz(tmp_path):
     assert data["unweighted_stderr"].shape == data["unweighted"].shape
     assert data["can_sample"].dtype == bool and list(data["can_sample"]) == [True, True, True, True, False]
     assert np.isfinite(data["unweighted"]).all()
+    for key in ("weighted", "weighted_stderr"):
+        assert data[key].shape == data["unweighted"].shape
+    assert data["image"].shape == data["image_stderr"].shape == data["unweighted"].shape[1:]
+    assert np.allclose(data["weighted"].sum(axis=0), data["image"], rtol=1e-12)
+
+
+def test_mis_option_and_bpt(tmp_path):
+    r = run("render", "cornell", "--length", "2", "--spp", "4", "--mis", "power", "--beta", "3",
+            "--out", str(tmp_path / "c.npz"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert str(np.load(tmp_path / "c.npz")["mis"]) == "power"
+    r = run("bpt", "cornell", "--max-length", "3", "--spp", "4", "--out", str(tmp_path / "b.png"))
+    assert r.returncode == 0, r.stderr
+    assert "all" in r.stdout and (tmp_path / "b.png").exists()
+    r = run("bpt", "furnace", "--max-length", "2", "--spp", "4", "--compare")
+    assert r.returncode == 0 and "independent" in r.stdout and "reuse" in r.stdout
+    r = run("render", "cornell", "--mis", "median")
+    assert r.returncode == 2 and "median" in r.stderr
 
 
 def _bad_scene(tmp_path, text):
