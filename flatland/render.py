@@ -125,9 +125,27 @@ def _check_settings(length: int, spp: int, seed: int, max_length: int = 64):
         raise SceneError("--seed", f"seed must be a whole number in 0 … 2^63 − 1, got {seed!r}")
 
 
+def technique_mask(kmax: int, techniques=None) -> np.ndarray:
+    """enabled[k, s] for k ≤ kmax: all techniques, or those for which techniques(k, s) is true.
+
+    Presets: ``"pt"`` (path tracing with next-event estimation: s ≤ 1),
+    ``"lt"`` (light tracing: t ≤ 1), or a callable (k, s) → bool.
+    """
+    presets = {"pt": lambda k, s: s <= 1, "lt": lambda k, s: k + 1 - s <= 1}
+    if isinstance(techniques, str):
+        if techniques not in presets:
+            raise SceneError("techniques", f"unknown preset {techniques!r}; expected one of {', '.join(presets)}")
+        techniques = presets[techniques]
+    mask = np.zeros((kmax + 1, kmax + 2), dtype=np.bool_)
+    for k in range(kmax + 1):
+        for s in range(k + 2):
+            mask[k, s] = True if techniques is None else bool(techniques(k, s))
+    return mask
+
+
 def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
                beta: float = 2.0, independent: bool = False, progress: bool = False,
-               desc: str = "render"):
+               desc: str = "render", enabled=None):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
     Returns (tech, splat, own, image_splat, cross) summed over passes and chunks:
@@ -138,6 +156,8 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
 
     P = sd.cam_pixels
     n_chunks = min(P, 64)
+    if enabled is None:
+        enabled = technique_mask(kmax)
     per_pass = max(1, min(spp, PASS_BUDGET // P))
     passes = [(o, min(per_pass, spp - o)) for o in range(0, spp, per_pass)]
     bar = None
@@ -147,7 +167,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
     totals = None
     for offset, n in passes:
         tech, splat, own, image_splat, cross, bad = render_pass(
-            sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent)
+            sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent, enabled)
         if bad.sum():
             raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                "estimates; please report the scene and settings")
@@ -197,7 +217,7 @@ def _heuristic(mis: str, beta: float):
 
 def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, mis: str = "balance",
                       beta: float = 2.0, progress: bool = False, compiled=None,
-                      independent: bool = False) -> TechniqueImages:
+                      independent: bool = False, techniques=None) -> TechniqueImages:
     """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
@@ -206,7 +226,7 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     technique its own sub-paths instead.
     """
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
-                      independent).lengths[0]
+                      independent, techniques).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
@@ -218,13 +238,16 @@ def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16
 
 def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, seed: int = 0,
                mis: str = "balance", beta: float = 2.0, progress: bool = False, compiled=None,
-               independent: bool = False) -> BPTImages:
+               independent: bool = False, techniques=None) -> BPTImages:
     """Bidirectional path tracing of lengths min_length … max_length.
 
     With sub-path reuse (the default), one camera and one light sub-path per sample
     serve every technique of every length; with ``independent=True`` every technique
     samples its own.  Both are unbiased; the lengths' images and their sum are
-    returned with standard errors.
+    returned with standard errors.  ``techniques`` restricts the techniques used
+    (see :func:`technique_mask`; ``"pt"`` is a path tracer with next-event
+    estimation): MIS then combines the enabled ones only, and the others' images
+    are zero.
     """
     _check_settings(min_length, spp, seed)
     _check_settings(max_length, spp, seed)
@@ -234,8 +257,9 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     sd = compiled if compiled is not None else compile_scene(scene)
     P = sd.cam_pixels
     start = time.perf_counter()
+    enabled = technique_mask(max_length, techniques)
     tech, splat, own, image_splat, cross = run_passes(
-        sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress)
+        sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress, enabled=enabled)
     seconds = time.perf_counter() - start
     out = []
     for k in range(min_length, max_length + 1):
@@ -253,7 +277,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
         out.append(TechniqueImages(
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
-            image=image, image_stderr=image_err, can_sample=can_sample(scene, k), samples=samples,
+            image=image, image_stderr=image_err, can_sample=can_sample(scene, k) & enabled[k, :S],
+            samples=samples,
             mis=mis, beta=float(beta), seconds=seconds))
     K = max_length + 1
     image, image_err = combined_image(own[0, K], own[1, K], image_splat[0, K], image_splat[1, K],

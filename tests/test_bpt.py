@@ -84,3 +84,16 @@ def test_balance_heuristic_is_within_veach_bound_of_the_best_technique():
         assert np.all(var_mis <= bound + slack), (r.length, var_mis, bound)
         # and MIS beats every technique but the zero-variance s = 0 on average
         assert var_mis.mean() < np.sort(var_single.mean(axis=1))[1]
+
+
+@pytest.mark.parametrize("techniques", ["pt", "lt", lambda k, s: s in (1, k)], ids=["pt", "lt", "s=1,t=1"])
+def test_a_subset_of_techniques_is_still_unbiased(techniques):
+    """MIS over the enabled techniques only (a path tracer: s ≤ 1) stays unbiased."""
+    scene = REFERENCE_SCENES["light_two_walls"]
+    b = render_bpt(scene, 1, 3, spp=3000, seed=8, techniques=techniques)
+    for r in b.lengths:
+        ref, _ = quadrature_image_with_error(scene, r.length, unsampleable=False)
+        assert_image_matches(r.image, r.image_stderr, ref, f"subset k={r.length}")
+        # the disabled techniques contribute nothing
+        off = ~r.can_sample
+        assert not r.weighted[off].any() and not r.unweighted[off].any()

@@ -125,6 +125,7 @@ def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
     dl = np.zeros(S, dtype=np.int64)
     logp = np.zeros(S)
     valid = np.zeros(S, dtype=np.bool_)
+    enabled = np.ones(S, dtype=np.bool_)
     state = np.zeros(1, dtype=np.uint64)
     for i in range(n):
         seed_stream(state, seed, pixel, i)
@@ -136,18 +137,18 @@ def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
                 continue
             value[i, s] = v
             splat_pixel[i, s] = pix
-            weight[i, s] = mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, pf, pr, dl,
-                                      logp, valid)
-            all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, weights_all[i, s])
+            weight[i, s] = mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, pf, pr,
+                                      dl, logp, valid)
+            all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, weights_all[i, s])
             t = k + 1 - s
             for q in range(k + 1):
-                if q < s:
+                if t == 0 and q == k:  # x_k on the lens (s = k + 1 > q: test this first)
+                    pos[i, s, q, 0] = lf[k, L_X]
+                    pos[i, s, q, 1] = lf[k, L_Y]
+                elif q < s:
                     pos[i, s, q, 0] = Lf[q, F_PX]
                     pos[i, s, q, 1] = Lf[q, F_PY]
                     seg[i, s, q] = Li[q, I_SEG]
-                elif t == 0:  # x_k on the lens
-                    pos[i, s, q, 0] = lf[k, L_X]
-                    pos[i, s, q, 1] = lf[k, L_Y]
                 else:
                     pos[i, s, q, 0] = Cf[k - q, F_PX]
                     pos[i, s, q, 1] = Cf[k - q, F_PY]

@@ -67,10 +67,12 @@ def _log(x):
 
 
 @numba.njit(cache=True)
-def technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid):
+def technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid):
     """log(p_{s'}/p_s) for every s' = 0 … k+1 by the ratios (1), and which s' can sample.
 
-    ``pf[i]``, ``pr[i]`` are p→(x_i), p←(x_i); ``delta[i]`` flags delta vertices.
+    ``pf[i]``, ``pr[i]`` are p→(x_i), p←(x_i); ``delta[i]`` flags delta vertices;
+    ``enabled[s']`` says which techniques the renderer runs at all (path tracing is
+    s ∈ {0, 1}; everything, for bidirectional path tracing).
     Writes ``logp[s']`` (−inf where p_{s'} = 0) and ``valid[s']``.
     """
     logp[s] = 0.0
@@ -89,7 +91,7 @@ def technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid):
             ok = not xk_pinhole
         else:
             ok = delta[sp - 1] == 0 and delta[sp] == 0
-        valid[sp] = ok and logp[sp] > -math.inf
+        valid[sp] = ok and enabled[sp] and logp[sp] > -math.inf
 
 
 @numba.njit(cache=True)
@@ -225,20 +227,21 @@ def _reverse_through(sd, vf, vi, v, ax, ay):
 
 
 @numba.njit(cache=True)
-def mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta, logp, valid):
+def mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, pf, pr, delta, logp, valid):
     """MIS weight of technique s for the path it built from these sub-paths.
 
-    ``pf``, ``pr``, ``delta``, ``logp``, ``valid`` are scratch arrays of length ≥ k+2.
+    ``enabled[s']``: the techniques in use.  ``pf``, ``pr``, ``delta``, ``logp``,
+    ``valid`` are scratch arrays of length ≥ k+2.
     """
     if heuristic == NONE:
         return 1.0
     x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
-    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid)
+    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid)
     return weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, sd.cam_pixels)
 
 
 @numba.njit(cache=True)
-def all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, out):
+def all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, out):
     """The weights w_{s'} of every technique s' for the path technique s built.
 
     Same bookkeeping as :func:`mis_weight` (the ratios are re-based on each s'),
@@ -252,7 +255,7 @@ def all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, out):
     shifted = np.zeros(S)
     valid = np.zeros(S, dtype=np.bool_)
     x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
-    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, logp, valid)
+    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid)
     for sp in range(S):
         if heuristic != NONE and not valid[sp]:
             out[sp] = 0.0

@@ -52,8 +52,13 @@ def _add_splat(pix_list, val_list, n, pix, val):
 
 
 @numba.njit(cache=True, parallel=True)
-def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta, independent):
+def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta, independent,
+                enabled):
     """Sums over samples sample_offset … sample_offset + spp − 1 of every pixel.
+
+    ``enabled[k, s]`` selects the techniques to run (all, for bidirectional path
+    tracing; s ≤ 1 for a path tracer with next-event estimation); MIS weights are
+    computed over the enabled techniques only.
 
     Returns a tuple of arrays (K = kmax + 1, S = kmax + 2, P pixels, C chunks):
       tech [4, K, S, P]     per-pixel techniques (t ≥ 2, s = 0): Σ unweighted, Σ its
@@ -109,6 +114,8 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
                 for k in range(kmin, kmax + 1):
                     n_len = 0
                     for s in range(k + 2):
+                        if not enabled[k, s]:
+                            continue
                         t = k + 1 - s
                         if independent:
                             # this technique's own sub-paths: t camera and s light vertices
@@ -121,8 +128,8 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
                         if not math.isfinite(v) or pix < 0:
                             n_bad[c] += 1
                             continue
-                        w = mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, pf, pr, dl,
-                                       logp, valid)
+                        w = mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled[k],
+                                       pf, pr, dl, logp, valid)
                         wv = w * v
                         if not math.isfinite(wv):
                             n_bad[c] += 1
