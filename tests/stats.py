@@ -4,8 +4,31 @@ import numpy as np
 
 from flatland.testing import chi2_sf, z_score
 
-Z_MAX = 4.0      # |mean − ref| < 4σ for each technique's pixel mean
+Z_MAX = 4.0      # |mean − ref| < 4σ for an image mean
 P_MIN = 1e-4     # per-pixel χ² of the z-scores
+
+
+def assert_image_matches(image, stderr, reference, where=""):
+    """An image against a reference: its mean within 4σ, and a per-pixel χ².
+
+    σ of the mean comes from the per-pixel standard errors (for light tracing this
+    overestimates it: one light path lands in one pixel, so pixels are negatively
+    correlated).  The χ² is Σ_j z_j² over pixels with non-zero standard error,
+    against χ²_P; pixels whose estimate has zero variance (s = 0 in the furnace is
+    exact) must equal the reference to rounding.
+    """
+    reference = np.broadcast_to(np.asarray(reference, dtype=float), image.shape)
+    assert np.all(np.isfinite(image)) and np.all(np.isfinite(stderr)), f"{where}: non-finite values"
+    P = len(image)
+    z_mean = z_score(image.mean(), reference.mean(), np.sqrt((stderr ** 2).sum()) / P)
+    assert abs(z_mean) < Z_MAX, f"{where}: mean {image.mean():.6g} vs {reference.mean():.6g}, z = {z_mean:.2f}"
+    z = z_score(image, reference, stderr)
+    assert np.all(np.isfinite(z)), f"{where}: zero-variance pixels differ from the reference: {image} vs {reference}"
+    varied = stderr > 0
+    if varied.sum() >= 2:
+        chi2 = float((z[varied] ** 2).sum())
+        p = chi2_sf(chi2, int(varied.sum()))
+        assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"
 
 
 def assert_techniques_match(result, reference, label="", unable=()):
@@ -14,45 +37,10 @@ def assert_techniques_match(result, reference, label="", unable=()):
     ``unable`` lists techniques s that the scene as a whole allows but that cannot
     sample the particular paths of this length (a mirror at every connection): they
     too must be exactly 0.
-
-    Two checks per technique: the image mean against the reference mean within 4σ
-    (σ from the per-pixel standard errors, which for light tracing overestimates it:
-    one light path lands in one pixel, so pixels are negatively correlated), and
-    Σ_j z_j² against χ²_P, where z_j are the per-pixel z-scores.  Pixels whose
-    estimate has zero variance (s = 0 in the furnace is exact) must equal the
-    reference to rounding.
     """
-    reference = np.broadcast_to(np.asarray(reference, dtype=float), result.unweighted.shape[1:])
     for i, s in enumerate(result.s):
-        img, err = result.unweighted[i], result.unweighted_stderr[i]
         where = f"{label} k={result.length} s={s} t={result.t[i]}"
         if not result.can_sample[i] or s in unable:
-            assert not img.any(), f"{where}: cannot sample but image is non-zero"
+            assert not result.unweighted[i].any(), f"{where}: cannot sample but image is non-zero"
             continue
-        assert np.all(np.isfinite(img)) and np.all(np.isfinite(err)), where
-        P = len(img)
-        z_mean = z_score(img.mean(), reference.mean(), np.sqrt((err ** 2).sum()) / P)
-        assert abs(z_mean) < Z_MAX, f"{where}: mean {img.mean():.6g} vs {reference.mean():.6g}, z = {z_mean:.2f}"
-        z = z_score(img, reference, err)
-        assert np.all(np.isfinite(z)), f"{where}: zero-variance pixels differ from the reference: {img} vs {reference}"
-        varied = err > 0
-        if varied.sum() >= 2:
-            chi2 = float((z[varied] ** 2).sum())
-            p = chi2_sf(chi2, int(varied.sum()))
-            assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"
-
-
-def assert_image_matches(image, stderr, reference, where=""):
-    """A combined image against a reference: image mean within 4σ and per-pixel χ²."""
-    reference = np.broadcast_to(np.asarray(reference, dtype=float), image.shape)
-    assert np.all(np.isfinite(image)) and np.all(np.isfinite(stderr)), where
-    P = len(image)
-    z_mean = z_score(image.mean(), reference.mean(), np.sqrt((stderr ** 2).sum()) / P)
-    assert abs(z_mean) < Z_MAX, f"{where}: mean {image.mean():.6g} vs {reference.mean():.6g}, z = {z_mean:.2f}"
-    z = z_score(image, reference, stderr)
-    assert np.all(np.isfinite(z)), f"{where}: zero-variance pixels differ from the reference"
-    varied = stderr > 0
-    if varied.sum() >= 2:
-        chi2 = float((z[varied] ** 2).sum())
-        p = chi2_sf(chi2, int(varied.sum()))
-        assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"
+        assert_image_matches(result.unweighted[i], result.unweighted_stderr[i], reference, where)

@@ -13,10 +13,10 @@ import numpy as np
 from .bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .camera import camera_sample_ray
 from .lights import sample_light_direction, sample_light_point
-from .mis import all_weights, mis_weight
+from .mis import all_weights, mis_buffers, mis_weight
 from .rng import seed_stream
-from .subpath import (F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y, NF, NI, NL, camera_subpath,
-                      light_subpath)
+from .subpath import (F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y, camera_subpath, light_subpath,
+                      subpath_buffers)
 from .techniques import technique_contribution
 
 
@@ -112,19 +112,8 @@ def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
     light = np.full((n, S), -1, dtype=np.int64)
     splat_pixel = np.full((n, S), -1, dtype=np.int64)
     weights_all = np.zeros((n, S, S))
-    Lf = np.zeros((maxv, NF))
-    Li = np.zeros((maxv, NI), dtype=np.int64)
-    Cf = np.zeros((maxv, NF))
-    Ci = np.zeros((maxv, NI), dtype=np.int64)
-    lf = np.zeros((maxv, NL))
-    li = np.full(maxv, -1, dtype=np.int64)
-    no_lf = np.zeros((0, NL))
-    no_li = np.zeros(0, dtype=np.int64)
-    pf = np.zeros(S)
-    pr = np.zeros(S)
-    dl = np.zeros(S, dtype=np.int64)
-    logp = np.zeros(S)
-    valid = np.zeros(S, dtype=np.bool_)
+    Lf, Li, Cf, Ci, lf, li, no_lf, no_li = subpath_buffers(maxv)
+    pf, pr, dl, logp, valid = mis_buffers(S)
     enabled = np.ones(S, dtype=np.bool_)
     state = np.zeros(1, dtype=np.uint64)
     for i in range(n):

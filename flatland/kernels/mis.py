@@ -62,6 +62,13 @@ HEURISTICS = {"balance": BALANCE, "power": POWER, "max": MAXIMUM, "uniform": UNI
 
 
 @numba.njit(cache=True)
+def mis_buffers(S):
+    """Scratch arrays (pf, pr, delta, logp, valid) for paths of up to S − 1 edges."""
+    return (np.zeros(S), np.zeros(S), np.zeros(S, dtype=np.int64), np.zeros(S),
+            np.zeros(S, dtype=np.bool_))
+
+
+@numba.njit(cache=True)
 def _log(x):
     return math.log(x) if x > 0.0 else -math.inf
 
@@ -248,12 +255,8 @@ def all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, out):
     so Σ_{s'} w_{s'} = 1 can be checked on the fast code itself.
     """
     S = k + 2
-    pf = np.zeros(S)
-    pr = np.zeros(S)
-    delta = np.zeros(S, dtype=np.int64)
-    logp = np.zeros(S)
+    pf, pr, delta, logp, valid = mis_buffers(S)
     shifted = np.zeros(S)
-    valid = np.zeros(S, dtype=np.bool_)
     x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
     technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid)
     for sp in range(S):

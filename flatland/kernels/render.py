@@ -33,9 +33,9 @@ import math
 import numba
 import numpy as np
 
-from .mis import mis_weight
+from .mis import mis_buffers, mis_weight
 from .rng import seed_stream
-from .subpath import NF, NI, NL, camera_subpath, light_subpath
+from .subpath import camera_subpath, light_subpath, subpath_buffers
 from .techniques import technique_contribution
 
 
@@ -81,19 +81,8 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
     cross = np.zeros((2, K + 1, P))
     n_bad = np.zeros(n_chunks, dtype=np.int64)
     for c in numba.prange(n_chunks):
-        Lf = np.zeros((maxv, NF))
-        Li = np.zeros((maxv, NI), dtype=np.int64)
-        Cf = np.zeros((maxv, NF))
-        Ci = np.zeros((maxv, NI), dtype=np.int64)
-        lf = np.zeros((maxv, NL))
-        li = np.full(maxv, -1, dtype=np.int64)
-        no_lf = np.zeros((0, NL))
-        no_li = np.zeros(0, dtype=np.int64)
-        pf = np.zeros(S)
-        pr = np.zeros(S)
-        dl = np.zeros(S, dtype=np.int64)
-        logp = np.zeros(S)
-        valid = np.zeros(S, dtype=np.bool_)
+        Lf, Li, Cf, Ci, lf, li, no_lf, no_li = subpath_buffers(maxv)
+        pf, pr, dl, logp, valid = mis_buffers(S)
         A = np.zeros(K + 1)
         spl_pix = np.zeros(2 * K, dtype=np.int64)
         spl_val = np.zeros(2 * K)

@@ -63,6 +63,19 @@ def new_subpath(max_vertices: int):
 
 
 @numba.njit(cache=True)
+def subpath_buffers(maxv):
+    """Work arrays for one light and one camera sub-path of ≤ maxv vertices.
+
+    Returns (Lf, Li, Cf, Ci, lf, li, no_lf, no_li): light and camera vertex arrays,
+    the light walk's lens records, and the empty lens records a camera walk takes.
+    """
+    return (np.zeros((maxv, NF)), np.zeros((maxv, NI), dtype=np.int64),
+            np.zeros((maxv, NF)), np.zeros((maxv, NI), dtype=np.int64),
+            np.zeros((maxv, NL)), np.full(maxv, -1, dtype=np.int64),
+            np.zeros((0, NL)), np.zeros(0, dtype=np.int64))
+
+
+@numba.njit(cache=True)
 def reverse_cos(sd, vf, vi, i, wx, wy):
     """|cos| at vertex i for a walk arriving along ±w, 0 where it cannot arrive.
 
