@@ -2,6 +2,7 @@
 
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--quiet]
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
+    flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
     flatland scenes                      # list the built-in scenes
 
 SCENE is a ``.toml`` file or the name of a built-in scene.  Bad input ends in one
@@ -14,6 +15,9 @@ import argparse
 import sys
 
 from .errors import SceneError
+
+#: samples per pixel of the table of ``flatland techniques`` (cornell, k ≤ 4: about 2 s)
+DEFAULT_FIGURE_SPP = 2048
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -44,6 +48,28 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", "-o", default=None, help="output file: .png (strips) or .npz (arrays)")
     _mis_arguments(b)
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
+
+    f = sub.add_parser("techniques", help="lecture figures: the table of techniques, every "
+                       "technique of one path, high and low MIS weights")
+    f.add_argument("scene", help="a .toml scene file or a built-in scene name")
+    f.add_argument("--length", "-k", type=int, default=4,
+                   help="length of the example path and of the table's longest row, default 4")
+    f.add_argument("--max-length", "-K", type=int, default=None,
+                   help="the table's longest row, if not --length")
+    f.add_argument("--out", "-o", required=True, help="directory to write the .png figures to")
+    f.add_argument("--spp", type=int, default=DEFAULT_FIGURE_SPP,
+                   help=f"samples per pixel of the table, default {DEFAULT_FIGURE_SPP}")
+    f.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    _mis_arguments(f)
+    f.add_argument("--quiet", "-q", action="store_true", help="print nothing")
+
+    bench = sub.add_parser("bench", help="benchmarks: rays, techniques, scaling, threads, start-up")
+    bench.add_argument("--quick", action="store_true", help="small sizes (under 3 minutes)")
+    bench.add_argument("--json", default=None, help="also write the figures to this JSON file")
+
+    from .inspector.view import add_arguments as _inspect_arguments  # flatland inspect
+    _inspect_arguments(sub.add_parser("inspect", help="live inspector: how a pixel got its value, "
+                                      "technique by technique (--screenshot FILE: headless .png)"))
 
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
@@ -101,6 +127,24 @@ def _bpt(args) -> int:
     return 0
 
 
+def _techniques(args) -> int:
+    import time
+
+    from . import load_scene
+    from .figures_techniques import write_technique_figures
+
+    start = time.perf_counter()
+    scene = load_scene(args.scene)
+    paths = write_technique_figures(scene, args.length, args.out, spp=args.spp, seed=args.seed,
+                                    mis=args.mis, beta=args.beta, max_length=args.max_length)
+    if not args.quiet:
+        for path in paths:
+            print(f"wrote {path}")
+        print(f"{scene.name}: {args.spp} spp, seed {args.seed}, {args.mis}, "
+              f"{time.perf_counter() - start:.1f} s")
+    return 0
+
+
 def _render(args) -> int:
     from .output import save_result
     from .render import render_techniques
@@ -139,6 +183,14 @@ def main(argv: list[str] | None = None) -> int:
             return _render(args)
         if args.command == "bpt":
             return _bpt(args)
+        if args.command == "techniques":
+            return _techniques(args)
+        if args.command == "bench":
+            from .bench import main as bench_main
+            return bench_main(args.quick, args.json)
+        if args.command == "inspect":
+            from .inspector.view import run as inspect_run
+            return inspect_run(args)
         if args.command == "scenes":
             from . import builtin_names
             print("\n".join(builtin_names()))

@@ -22,11 +22,16 @@ split among the N_BINS - 1 bin boundaries of the centroid box on each axis.  C_t
 and P(B) are the same for every candidate, so only P(L) N_L + P(R) N_R is compared;
 nodes of more than MAX_LEAF segments are always split, smaller ones never.
 
-Boxes are padded by ``BOX_PAD`` times the scene's coordinate magnitude.  The segment
+Boxes are padded by ``BOX_PAD`` times the largest coordinate magnitude.  The segment
 test in ``geometry.py`` is decided by orientation signs, which can say "crossed" for a
 ray that in exact arithmetic passes a hair (an ulp or so) outside the segment's end;
-the padding makes sure the slab test never culls the box of such a segment, so
-watertightness at joints is not undone by the hierarchy.
+the slab test is made conservative for rays that do meet a box (see geometry.py), and
+the padding extends that to rays passing within ~1e-12 of it, so watertightness at
+joints is not undone by the hierarchy.
+
+Order.  Nodes are numbered depth first (a split allocates the two children side by
+side; the left subtree is built, and numbered, before the right one), so a subtree's
+nodes, like its segments in ``prims``, are close together in memory.
 
 Depth.  Traversal uses a fixed stack of ``STACK_SIZE`` entries, and its depth never
 exceeds the tree's depth.  SAH is used down to depth ``SAH_MAX_DEPTH``; below that
@@ -64,7 +69,8 @@ def build_bvh(seg_a: np.ndarray, seg_b: np.ndarray) -> BVH:
     seg_a = np.ascontiguousarray(seg_a, dtype=np.float64)
     seg_b = np.ascontiguousarray(seg_b, dtype=np.float64)
     if seg_a.ndim != 2 or seg_a.shape[1] != 2 or seg_a.shape != seg_b.shape:
-        raise ValueError(f"seg_a and seg_b must both be [S, 2], got {seg_a.shape} and {seg_b.shape}")
+        raise ValueError(f"seg_a and seg_b must both be [S, 2], "
+                         f"got {seg_a.shape} and {seg_b.shape}")
     if not (np.isfinite(seg_a).all() and np.isfinite(seg_b).all()):
         raise ValueError("segment endpoints must be finite")
     out = _build(seg_a, seg_b)
@@ -180,9 +186,9 @@ def _build(seg_a, seg_b):
             for k in range(2):
                 cmin = cx0 if k == 0 else cy0
                 ext = ext_x if k == 0 else ext_y
-                if not ext > 0.0:
-                    continue  # all centroids on one line across this axis
-                scale = N_BINS / ext
+                scale = N_BINS / ext if ext > 0.0 else np.inf
+                if not scale < np.inf:
+                    continue  # centroids (up to a subnormal spread) on a line across k
                 for j in range(N_BINS):
                     bin_n[j] = 0
                     bin_min[j, 0] = np.inf

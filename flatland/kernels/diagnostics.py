@@ -99,8 +99,9 @@ def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
     it builds, its unweighted contribution and its fast MIS weight.
 
     Returns (pos [n, S, k+1, 2], seg [n, S, k+1], value [n, S], weight [n, S],
-    light [n, S], splat_pixel [n, S], weights_all [n, S, S]); seg is −1 at a light,
-    camera or lens vertex; value 0 where the technique built no path;
+    light [n, S], splat_pixel [n, S], weights_all [n, S, S]); seg is the segment a
+    vertex lies on (a segment light's own segment at x_0), −1 at a point light, the
+    camera or the lens; value 0 where the technique built no path;
     weights_all[i, s] the fast weights of every technique for technique s's path.
     """
     S = k + 2

@@ -45,6 +45,10 @@ def connection(sd, Lf, Li, s, Cf, Ci, t):
     z = t - 1
     if Li[y, I_DELTA] == 1 or Ci[z, I_DELTA] == 1:
         return 0.0, -1
+    if Li[y, I_SEG] >= 0 and Li[y, I_SEG] == Ci[z, I_SEG]:
+        # two points of one straight segment: cos θ = 0 at both ends exactly (rounding
+        # would leave ~1e-16 and a meaningless, tiny contribution)
+        return 0.0, -1
     dx = Cf[z, F_PX] - Lf[y, F_PX]
     dy = Cf[z, F_PY] - Lf[y, F_PY]
     dist = math.sqrt(dx * dx + dy * dy)

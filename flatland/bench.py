@@ -1,0 +1,216 @@
+"""``flatland bench``: the figures that say how fast flatland is, and on what machine.
+
+Printed, never asserted (speed targets live here, not in tests):
+
+* closest-hit ray casts per second against closed polygons of 16 … 10⁶ segments,
+  one thread and all threads, beside the same brute-force loop in plain C
+  (``flatland/benchmarks/raycast.py``);
+* samples per second of each technique on its own (its own sub-paths only) and of
+  bidirectional path tracing with MIS (sub-path reuse, every technique), at path
+  lengths 2, 4, 8, 16, in the Cornell box and the pool;
+* the cost of all techniques of length k as k grows (2 … 32), and its log-log slope
+  (ratio-based MIS is O(k) per technique, O(k²) for all of them);
+* the speed-up from one thread to all threads;
+* start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
+  a warm run of ``flatland render cornell --length 4``, with peak memory, and the
+  peak memory of a 512-pixel render.
+
+A "sample" is one pixel sample: one camera and one light sub-path and every
+technique evaluated on them (for a single technique: the sub-paths it needs).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def machine() -> dict:
+    """What the figures were measured on."""
+    import numba
+    cpu = platform.processor() or "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "numba_threads": numba.config.NUMBA_NUM_THREADS,
+            "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
+            "platform": platform.platform(), "date": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def _time_render(scene, sd, k_min, k_max, spp, techniques=None, independent=False, repeats=3):
+    """Best of ``repeats`` wall-clock seconds of one render (kernels already compiled)."""
+    from .render import render_bpt
+    best = np.inf
+    for r in range(repeats):
+        t0 = time.perf_counter()
+        render_bpt(scene, k_min, k_max, spp, seed=r, compiled=sd, techniques=techniques,
+                   independent=independent)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def technique_throughput(names=("cornell", "pool"), lengths=(2, 4, 8, 16), quick=False) -> list[dict]:
+    """Samples per second per technique (independent sub-paths) and for BPT with MIS."""
+    from . import load_scene
+    from .scene import compile_scene
+    rows = []
+    for name in names:
+        scene = load_scene(name)
+        sd = compile_scene(scene)
+        P = scene.camera.pixels
+        for k in lengths:
+            spp = max(1, (20_000 if quick else 200_000) // (P * k))
+            _time_render(scene, sd, k, k, 1, repeats=1)  # warm-up
+            sec = _time_render(scene, sd, k, k, spp, repeats=1 if quick else 3)
+            rows.append({"scene": name, "length": k, "technique": "BPT+MIS (reuse, all s)",
+                         "samples_per_second": P * spp / sec})
+            for s in ([0, 1, k // 2, k, k + 1] if not quick else [0, k]):
+                sec = _time_render(scene, sd, k, k, spp, techniques=lambda kk, ss, s=s: ss == s,
+                                   independent=True, repeats=1 if quick else 2)
+                rows.append({"scene": name, "length": k, "technique": f"s={s} t={k + 1 - s} alone",
+                             "samples_per_second": P * spp / sec})
+    return rows
+
+
+def length_scaling(name="cornell", lengths=(2, 4, 8, 16, 32), quick=False) -> dict:
+    """Seconds per sample of all techniques of length k (one length at a time), and the slope."""
+    from . import load_scene
+    from .scene import compile_scene
+    scene = load_scene(name)
+    sd = compile_scene(scene)
+    P = scene.camera.pixels
+    per_sample = []
+    for k in lengths:
+        spp = max(1, (10_000 if quick else 60_000) // P)
+        _time_render(scene, sd, k, k, 1, repeats=1)
+        per_sample.append(_time_render(scene, sd, k, k, spp, repeats=1 if quick else 3) / (P * spp))
+    slope = float(np.polyfit(np.log(lengths), np.log(per_sample), 1)[0])
+    # the part that grows fastest: from the two longest lengths
+    tail = float(np.log(per_sample[-1] / per_sample[-2]) / np.log(lengths[-1] / lengths[-2]))
+    return {"scene": name, "lengths": list(lengths), "seconds_per_sample": per_sample,
+            "loglog_slope": slope, "loglog_slope_longest": tail}
+
+
+def thread_speedup(name="cornell", k=4, quick=False) -> dict:
+    import numba
+    from . import load_scene
+    from .scene import compile_scene
+    scene = load_scene(name)
+    sd = compile_scene(scene)
+    P = scene.camera.pixels
+    spp = (20_000 if quick else 200_000) // (P * k)
+    _time_render(scene, sd, k, k, 1, repeats=1)
+    n_all = numba.config.NUMBA_NUM_THREADS
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = _time_render(scene, sd, k, k, spp, repeats=1 if quick else 3)
+        numba.set_num_threads(n_all)
+        many = _time_render(scene, sd, k, k, spp, repeats=1 if quick else 3)
+    finally:
+        numba.set_num_threads(old)
+    return {"scene": name, "length": k, "threads": n_all, "one_thread_sps": P * spp / one,
+            "all_threads_sps": P * spp / many, "speedup": one / many}
+
+
+_CHILD = """
+import resource, sys, time
+t0 = time.perf_counter()
+from flatland.cli import main
+main(sys.argv[1:])
+print("SECONDS", time.perf_counter() - t0)
+print("MAXRSS_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def _child(args, cache_dir):
+    env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-c", _CHILD, *args], capture_output=True, text=True,
+                         env=env, timeout=900)
+    wall = time.perf_counter() - t0
+    if out.returncode != 0:
+        raise RuntimeError(f"benchmark child failed: {out.stderr[-2000:]}")
+    rss = int(next(l.split()[1] for l in out.stdout.splitlines() if l.startswith("MAXRSS_KB")))
+    return {"wall_seconds": wall, "peak_memory_mb": rss / 1024}
+
+
+def startup() -> dict:
+    """First-ever (empty cache) and warm runs of ``flatland render cornell --length 4``."""
+    args = ["render", "cornell", "--length", "4", "--spp", "64", "--quiet"]
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _child(args, cache)
+        warm = _child(args, cache)
+        big = _child(args[:-1] + ["--pixels", "512", "--quiet"], cache)
+    return {"command": "flatland " + " ".join(args), "first_ever": cold, "warm": warm,
+            "warm_512_pixels": big}
+
+
+def run(quick: bool = False, progress: bool = True) -> dict:
+    from .benchmarks import raycast
+    steps = [("raycast", lambda: raycast.run(quick)),
+             ("techniques", lambda: technique_throughput(quick=quick,
+                                                         lengths=(2, 4) if quick else (2, 4, 8, 16))),
+             ("length_scaling", lambda: length_scaling(quick=quick,
+                                                       lengths=(2, 4, 8, 16) if quick else (2, 4, 8, 16, 32))),
+             ("threads", lambda: thread_speedup(quick=quick)),
+             ("startup", startup)]
+    results = {"machine": machine(), "quick": quick}
+    for name, fn in steps:
+        if progress:
+            print(f"[bench] {name} …", file=sys.stderr, flush=True)
+        results[name] = fn()
+    return results
+
+
+def report(r: dict) -> str:
+    """The results as text."""
+    m = r["machine"]
+    lines = [f"flatland bench{' --quick' if r['quick'] else ''} on {m['cpu']}, {m['cores']} cores "
+             f"({m['numba_threads']} numba threads), Python {m['python']}, numpy {m['numpy']}, "
+             f"numba {m['numba']}, {m['date']}", ""]
+    from .benchmarks import raycast
+    lines.append(raycast.report(r["raycast"]))
+    lines += ["", "samples per second (a sample = one pixel sample):",
+              f"  {'scene':8} {'k':>3}  {'technique':26} {'samples/s':>12}"]
+    for row in r["techniques"]:
+        lines.append(f"  {row['scene']:8} {row['length']:3d}  {row['technique']:26} "
+                     f"{row['samples_per_second']:12,.0f}")
+    ls = r["length_scaling"]
+    lines += ["", f"cost of all techniques of length k ({ls['scene']}, BPT with MIS):"]
+    for k, sec in zip(ls["lengths"], ls["seconds_per_sample"]):
+        lines.append(f"  k = {k:2d}: {sec * 1e6:8.2f} µs per sample")
+    lines.append(f"  log-log slope {ls['loglog_slope']:.2f} overall, {ls['loglog_slope_longest']:.2f} "
+                 "between the two longest lengths (target: ≤ 2)")
+    th = r["threads"]
+    lines += ["", f"threads ({th['scene']}, k = {th['length']}): 1 thread {th['one_thread_sps']:,.0f}/s, "
+              f"{th['threads']} threads {th['all_threads_sps']:,.0f}/s, speed-up {th['speedup']:.2f}×"]
+    st = r["startup"]
+    lines += ["", f"start-up of `{st['command']}`:",
+              f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
+              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB",
+              f"  warm run: {st['warm']['wall_seconds']:.2f} s, peak {st['warm']['peak_memory_mb']:.0f} MB",
+              f"  warm run at 512 pixels: {st['warm_512_pixels']['wall_seconds']:.2f} s, "
+              f"peak {st['warm_512_pixels']['peak_memory_mb']:.0f} MB"]
+    return "\n".join(lines)
+
+
+def main(quick: bool = False, json_path: str | None = None) -> int:
+    r = run(quick)
+    print(report(r))
+    if json_path:
+        with open(json_path, "w") as f:
+            json.dump(r, f, indent=1, default=float)
+    return 0

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``flatland bench`` (figures printed, never asserted)."""

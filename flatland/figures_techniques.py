@@ -1,0 +1,1080 @@
+"""Lecture figures for "Bidirectional path sampling techniques" (Křivánek's course).
+
+:func:`write_technique_figures` writes three figures into a directory:
+
+``technique_table.png``
+    Veach's table of techniques: one row per path length k = 1 … K, one column per
+    technique s = 0 … K+1 (t = k + 1 − s).  Each cell is that technique's own
+    (unweighted) image of the length-k light and, under it, its MIS weight per
+    pixel; the right-hand column is the combined (MIS-weighted) image of the row.
+``all_techniques.png``
+    "All possible bidirectional techniques": one path x_0 … x_k drawn once per
+    technique s = 0 … k+1, light sub-path vertices warm, camera sub-path vertices
+    cool, the connection edge dashed, with the technique's MIS weight for that path.
+``mis_weights.png``
+    "High MIS weight, low MIS weight: singularity cancelled": two paths of length 3,
+    one whose connection edge x_1 x_2 is long, one whose edge is very short (in a
+    corner of the scene), with the weight of every technique for each, and the
+    weight, the unweighted and the weighted estimate of the connection technique as
+    the edge shrinks.
+
+The numbers behind the second and third figures come from :func:`example_path`
+and :func:`mis_weights_data`, computed from the definitions
+(:mod:`flatland.mis_reference` for the pdfs, :func:`measurement_contribution` for
+f_j), so tests can check the data rather than pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from . import draw as dr
+from .errors import SceneError
+from .output import BACKGROUND, INK, MUTED, auto_white, font, srgb
+from .scene import Scene, compile_scene
+
+#: the path length of the MIS-weight figure (x_0 light, x_1, x_2, x_3 camera)
+MIS_LENGTH = 3
+#: the connection technique whose weight that figure follows (edge x_1 x_2)
+MIS_TECHNIQUE = 2
+
+HEURISTIC_NAMES = {"balance": "balance heuristic", "power": "power heuristic",
+                   "max": "maximum heuristic", "uniform": "uniform weights",
+                   "none": "no MIS (every weight 1)"}
+
+
+# =====================================================================================
+# the numbers
+# =====================================================================================
+
+def _unit(a, b):
+    d = np.asarray(b, float) - np.asarray(a, float)
+    r = math.hypot(d[0], d[1])
+    return d / r, r
+
+
+def measurement_contribution(sd, pos, seg, light) -> tuple[float, int]:
+    """f_j(x̄) of a path x_0 … x_k whose inner vertices are non-delta, and its pixel j.
+
+    f_j = Le(x_0→x_1) G(x_0↔x_1) ∏_{i=1}^{k−1} f_s(x_{i−1}→x_i→x_{i+1}) G(x_i↔x_{i+1})
+    · W_e(x_{k−1}→x_k), with G = V |cos θ| |cos θ'| / ‖x − x'‖ (CONVENTIONS.md): at a
+    point light |cos θ_0| is 1 (its intensity stands for Le |cos θ_0|), at the camera
+    θ is measured from the view direction.  Returns (0, −1) for a path that carries
+    nothing (blocked, outside the image, a surface seen from the wrong side).
+    """
+    from .kernels.bsdf import bsdf_eval, is_delta
+    from .kernels.camera import camera_importance
+    from .kernels.geometry import visible
+    from .kernels.lights import emitted, light_cos
+    from .kernels.scenedata import POINT_LIGHT
+
+    pos = np.asarray(pos, float)
+    seg = np.asarray(seg, int)
+    k = len(pos) - 1
+    point = sd.light_type[light] == POINT_LIGHT
+    lseg = -1 if point else int(sd.light_seg[light])
+    n0 = np.zeros(2) if point else sd.seg_n[lseg]
+    segs = [lseg] + [int(seg[i]) for i in range(1, k)] + [-1]
+    for i in range(1, k):
+        if segs[i] < 0 or is_delta(sd, sd.seg_mat[segs[i]]):
+            raise ValueError(f"x_{i} is not on a non-delta surface: f_j has a delta there")
+    w, _ = _unit(pos[0], pos[1])
+    f = emitted(sd, light, n0[0], n0[1], w[0], w[1]) * light_cos(sd, light, n0[0], n0[1], w[0], w[1])
+    for i in range(k):
+        w, r = _unit(pos[i], pos[i + 1])
+        if not r > 0 or not visible(sd, pos[i, 0], pos[i, 1], segs[i], pos[i + 1, 0],
+                                    pos[i + 1, 1], segs[i + 1]):
+            return 0.0, -1
+        if i > 0:                                   # |cos| at the start of the edge
+            n = sd.seg_n[segs[i]]
+            f *= abs(n[0] * w[0] + n[1] * w[1])
+        if i + 1 < k:                               # f_s and |cos| at the end
+            n = sd.seg_n[segs[i + 1]]
+            wn, _ = _unit(pos[i + 1], pos[i + 2])
+            f *= abs(n[0] * w[0] + n[1] * w[1]) * bsdf_eval(
+                sd, sd.seg_mat[segs[i + 1]], n[0], n[1], -w[0], -w[1], wn[0], wn[1])
+        else:                                       # the camera
+            d = sd.cam_dir
+            f *= abs(d[0] * w[0] + d[1] * w[1])
+        f /= r
+    w, _ = _unit(pos[k], pos[k - 1])
+    We, pixel = camera_importance(sd, pos[k, 0], pos[k, 1], w[0], w[1])
+    f *= We
+    return (float(f), int(pixel)) if f > 0 else (0.0, -1)
+
+
+def path_numbers(sd, pos, seg, light, heuristic: int, beta: float) -> dict:
+    """Everything the figures print about one path x̄, for every technique s.
+
+    ``pdf[s]`` = p_s(x̄), ``can_sample[s]``, ``weights[s]`` = w_s(x̄) (from
+    :func:`~flatland.mis_reference.reference_weights`), ``unweighted[s]`` = f_j / p_s
+    (technique s's own estimate, 0 where it cannot sample x̄) and
+    ``weighted[s]`` = w_s f_j / p_s; ``f`` = f_j(x̄), ``pixel`` = j.
+    """
+    from .mis_reference import PathPdfs, reference_weights
+
+    path = PathPdfs(sd, pos, seg, light)
+    k = path.k
+    f, pixel = measurement_contribution(sd, pos, seg, light)
+    able = np.array([path.can_sample(s) for s in range(k + 2)])
+    pdf = np.array([path.technique_pdf(s) for s in range(k + 2)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        unweighted = np.where(able & (pdf > 0), f / np.where(pdf > 0, pdf, 1.0), 0.0)
+    weights = reference_weights(sd, pos, seg, light, heuristic, beta)
+    return dict(pos=np.asarray(pos, float), seg=np.asarray(seg, int), light=int(light), k=k,
+                f=f, pixel=pixel, pdf=pdf, can_sample=able, weights=weights,
+                unweighted=unweighted, weighted=weights * unweighted)
+
+
+def _crossings(pos) -> int:
+    """How many pairs of non-adjacent edges of the polyline cross (for nicer examples)."""
+    def ccw(a, b, c):
+        return (c[1] - a[1]) * (b[0] - a[0]) - (b[1] - a[1]) * (c[0] - a[0])
+    n = 0
+    for i in range(len(pos) - 1):
+        for j in range(i + 2, len(pos) - 1):
+            a, b, c, d = pos[i], pos[i + 1], pos[j], pos[j + 1]
+            if ccw(a, b, c) * ccw(a, b, d) < 0 and ccw(c, d, a) * ccw(c, d, b) < 0:
+                n += 1
+    return n
+
+
+def _point_segment_distance(p, a, b) -> float:
+    e = b - a
+    t = min(1.0, max(0.0, float((p - a) @ e) / float(e @ e)))
+    return float(np.hypot(*(a + t * e - p)))
+
+
+def readability(pos, corners=None) -> float:
+    """How well a path reads in a diagram (larger is better; world units).
+
+    The smallest of: the distance between any two vertices, the distance of any
+    vertex from an edge it does not belong to and (if given) the distance of an
+    inner vertex from the scene's ``corners`` (segment end points), scaled down
+    for a hairpin turn (sharper than 30°), and divided by 1 + 4 × the number of
+    pairs of crossing edges.
+    """
+    pos = np.asarray(pos, float)
+    k = len(pos) - 1
+    clear = np.inf
+    if corners is not None and k > 1:
+        inner = pos[1:k]
+        clear = float(np.hypot(*(inner[:, None, :] - corners[None, :, :]).transpose(2, 0, 1)).min())
+    for i in range(k + 1):
+        for j in range(i + 1, k + 1):
+            clear = min(clear, float(np.hypot(*(pos[i] - pos[j]))))
+        for j in range(k):
+            if i not in (j, j + 1):
+                clear = min(clear, _point_segment_distance(pos[i], pos[j], pos[j + 1]))
+    turn = 1.0
+    for i in range(1, k):
+        u, _ = _unit(pos[i], pos[i - 1])
+        v, _ = _unit(pos[i], pos[i + 1])
+        angle = math.acos(max(-1.0, min(1.0, float(u @ v))))
+        turn = min(turn, angle / (math.pi / 6))
+    return clear * min(turn, 1.0) / (1 + 4 * _crossings(pos))
+
+
+def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
+                 beta: float = 2.0, compiled=None, pairs: int = 48,
+                 shortlist: int = 160) -> dict | None:
+    """A path of ``length`` edges that every connection technique can sample.
+
+    Samples sub-path pairs through every 4th pixel (``sample_technique_paths``),
+    keeps the paths whose inner vertices all lie on non-delta surfaces, shortlists
+    the ``shortlist`` that read best in a diagram (:func:`readability`: vertices
+    apart and away from corners, no hairpin turns, no crossing edges), drops those that some able technique samples with zero
+    pdf and those whose contribution f_j is below the shortlist's median, and
+    returns the one that reads best with the most even MIS weights:
+    :func:`path_numbers` plus ``sampled_by`` (the technique that built it), or
+    None if no such path exists.
+    """
+    from .kernels.bsdf import is_delta
+    from .kernels.diagnostics import sample_technique_paths
+    from .render import _heuristic
+
+    heuristic = _heuristic(mis, beta)
+    sd = compiled if compiled is not None else compile_scene(scene)
+    k = length
+    lo, hi = scene.bounds()
+    diag = float(np.hypot(*(hi - lo)))
+    corners = np.vstack([sd.seg_a, sd.seg_b])
+    P = sd.cam_pixels
+    pixels = range(min(2, P - 1), P, 4) if P > 4 else range(P)
+    seen = set()
+    found = []
+    for px in pixels:
+        pos, seg, val, _, light, _, _ = sample_technique_paths(sd, k, px, seed, pairs, heuristic,
+                                                               float(beta))
+        for i, s in zip(*np.nonzero(val)):
+            if any(seg[i, s, q] < 0 or is_delta(sd, sd.seg_mat[seg[i, s, q]]) for q in range(1, k)):
+                continue
+            key = tuple(np.round(pos[i, s].ravel(), 12))
+            if key in seen:
+                continue
+            seen.add(key)
+            found.append((readability(pos[i, s], corners), pos[i, s].copy(), seg[i, s].copy(),
+                          int(light[i, s]), int(s)))
+    found.sort(key=lambda c: -c[0])
+    candidates = []
+    for clear, pos, seg, light, s in found[:shortlist]:
+        nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+        if nums["f"] <= 0 or not np.all(nums["pdf"][nums["can_sample"]] > 0):
+            continue
+        if not nums["can_sample"][1:k + 1].all():
+            continue
+        candidates.append(dict(nums, sampled_by=s, readability=clear))
+    if not candidates:
+        return None
+    median = float(np.median([c["f"] for c in candidates]))
+    best, best_score = None, -np.inf
+    for c in candidates:
+        if c["f"] < median:
+            continue
+        w = c["weights"][c["can_sample"]]
+        w = w[w > 0]
+        evenness = float(-(w * np.log(w)).sum() / math.log(max(len(w), 2))) if len(w) > 1 else 0.0
+        score = min(c["readability"] / (0.12 * diag), 1.0) * (0.5 + evenness)
+        if score > best_score:
+            best, best_score = c, score
+    return best
+
+
+# --- the MIS figure's two paths and the shrinking edge --------------------------------
+
+def _point_on_segment(sd, p, tol):
+    """Indices of the segments that pass within ``tol`` of p."""
+    a, b = sd.seg_a, sd.seg_b
+    e = b - a
+    t = np.clip(((p - a) * e).sum(axis=1) / (e * e).sum(axis=1), 0.0, 1.0)
+    d = np.hypot(*(a + t[:, None] * e - p).T)
+    return np.nonzero(d < tol)[0]
+
+
+def _corners(sd):
+    """Corners between two non-delta surfaces.
+
+    Yields (P, i, u_i, j, u_j): the corner point, and for each of the two segments
+    its index and the unit direction along it away from P.  Covers joints of a
+    polyline and T-junctions (a box standing on a floor).
+    """
+    from .kernels.bsdf import is_delta
+
+    ok = [not is_delta(sd, sd.seg_mat[i]) for i in range(len(sd.seg_a))]
+    tol = 1e-9 * max(sd.scene_size, 1e-300)
+    found = set()
+    for j in range(len(sd.seg_a)):
+        if not ok[j]:
+            continue
+        for P, Q in ((sd.seg_a[j], sd.seg_b[j]), (sd.seg_b[j], sd.seg_a[j])):
+            uj, _ = _unit(P, Q)
+            for i in _point_on_segment(sd, P, tol):
+                if i == j or not ok[i]:
+                    continue
+                for end in (sd.seg_a[i], sd.seg_b[i]):
+                    if math.hypot(*(end - P)) <= 1e3 * tol:
+                        continue
+                    ui, _ = _unit(P, end)
+                    if abs(ui[0] * uj[1] - ui[1] * uj[0]) < 0.3:      # (nearly) straight on
+                        continue
+                    key = (tuple(np.round(P, 9)), tuple(sorted([(int(i), tuple(np.round(ui, 6))),
+                                                               (int(j), tuple(np.round(uj, 6)))])))
+                    if key in found:
+                        continue
+                    found.add(key)
+                    yield np.array(P, float), int(i), ui, int(j), uj
+
+
+def _corner_path(sd, P, i1, u1, i2, u2, d, light, x0):
+    pos = np.array([x0, P + d * u1, P + d * u2, sd.cam_pos], float)
+    seg = np.array([-1, i1, i2, -1])
+    return pos, seg
+
+
+def _light_points(sd):
+    """(light, point) pairs to start the constructed paths from: each point light, and
+    five points on each segment light, its centre first."""
+    from .kernels.scenedata import POINT_LIGHT
+    out = []
+    for l in range(len(sd.light_type)):
+        if sd.light_type[l] == POINT_LIGHT:
+            out.append((l, np.array(sd.light_pos[l], float)))
+        else:
+            s = sd.light_seg[l]
+            for u in (0.5, 0.3, 0.7, 0.1, 0.9):
+                out.append((l, (1 - u) * sd.seg_a[s] + u * sd.seg_b[s]))
+    return out
+
+
+def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: float = 2.0,
+                     compiled=None, sweep_points: int = 48) -> dict:
+    """The numbers of ``mis_weights.png``: a long and a short connection edge.
+
+    Paths have length 3 (x_0 on a light, x_1, x_2, x_3 at the camera); the
+    connection technique is s = 2, t = 2, whose edge is x_1 x_2.
+
+    * ``long``: among sampled paths of technique s = 2 whose connection is longer
+      than a fifth of the scene's size (or in the longest quarter), the one with
+      the largest weight w_2 (discounted for paths that would read badly in a
+      diagram, see :func:`readability`);
+    * ``short``: a path constructed in a corner of the scene, x_1 and x_2 a short
+      distance d from the corner point on its two faces (x_0 a point on a light,
+      its centre if it can, x_3 the camera), with ‖x_1 − x_2‖ about 1 % of the
+      scene's size; of all corners, the one whose path stays valid (lit, seen,
+      unblocked) for the longest run of d;
+      Without such a corner, the sampled path with the shortest connection;
+    * ``sweep``: the corner path for d from the largest valid value down to
+      10⁻⁴ of the scene size (None without a corner): arrays ``r`` (connection length), ``weight``
+      (w_2), ``unweighted`` (f/p_2) and ``weighted`` (w_2 f/p_2).
+
+    Each path entry is :func:`path_numbers` plus ``r``, the connection length.
+    Either may be None if the scene has no such path.
+    """
+    from .kernels.diagnostics import sample_technique_paths
+    from .render import _heuristic
+
+    heuristic = _heuristic(mis, beta)
+    sd = compiled if compiled is not None else compile_scene(scene)
+    k, s2 = MIS_LENGTH, MIS_TECHNIQUE
+    lo, hi = scene.bounds()
+    diag = float(np.hypot(*(hi - lo)))
+
+    # the long edge: sampled
+    sampled = []
+    P = sd.cam_pixels
+    for px in (range(1, P, 2) if P > 2 else range(P)):
+        pos, seg, val, _, light, _, _ = sample_technique_paths(sd, k, px, seed, 48, heuristic,
+                                                               float(beta))
+        for i in np.nonzero(val[:, s2])[0]:
+            r = float(np.hypot(*(pos[i, s2, s2] - pos[i, s2, s2 - 1])))
+            sampled.append((r, pos[i, s2], seg[i, s2], light[i, s2]))
+    long = None
+    corners = np.vstack([sd.seg_a, sd.seg_b])
+    if sampled:
+        rs = np.array([r for r, *_ in sampled])
+        cut = min(0.2 * diag, float(np.quantile(rs, 0.75)))
+        pool = [dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=r)
+                for r, pos, seg, light in sampled if r >= cut]
+        # a connection along one flat segment has G = 0 up to rounding: not an example
+        floor = 1e-6 * float(np.median([c["f"] for c in pool])) if pool else 0.0
+        best = -1.0
+        for c in pool:
+            score = c["weights"][s2] * min(1.0, readability(c["pos"], corners) / (0.05 * diag))
+            if c["f"] > floor and score > best:
+                best, long = score, c
+
+    # the short edge: constructed in a corner
+    target = 0.01 * diag
+    d_grid = np.geomspace(1e-4 * diag, 0.5 * diag, 160)       # small to large
+
+    def valid(Pc, a, ua, b, ub, light, x0, d):
+        pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
+        if not (_on(sd, a, pos[1]) and _on(sd, b, pos[2])):
+            return False
+        return measurement_contribution(sd, pos, seg, light)[0] > 0
+
+    best_corner, best_extent = None, 0.0
+    for Pc, i, ui, j, uj in _corners(sd):
+        for (a, ua, b, ub) in ((i, ui, j, uj), (j, uj, i, ui)):
+            for light, x0 in _light_points(sd):
+                args = (Pc, a, ua, b, ub, light, x0)
+                if not (valid(*args, d_grid[0]) and valid(*args, target)):
+                    continue
+                # the run of valid d from the smallest up
+                n = 1
+                while n < len(d_grid) and valid(*args, d_grid[n]):
+                    n += 1
+                extent = float(d_grid[n - 1])
+                if extent > best_extent * 1.0001:
+                    best_extent, best_corner = extent, args
+    short, sweep = None, None
+    if best_corner is not None:
+        Pc, a, ua, b, ub, light, x0 = best_corner
+        cos_ab = float(ua @ ub)
+        chord = math.sqrt(max(2 - 2 * cos_ab, 1e-12))          # ‖x_1 − x_2‖ = d · chord
+        ds = np.geomspace(best_extent, 1e-4 * diag, sweep_points)
+        rows = []
+        for d in ds:
+            pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
+            nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+            rows.append((d * chord, nums["weights"][s2], nums["unweighted"][s2],
+                         nums["weighted"][s2]))
+        rows = np.array(rows)
+        sweep = dict(r=rows[:, 0], weight=rows[:, 1], unweighted=rows[:, 2], weighted=rows[:, 3],
+                     corner=Pc)
+        d = min(target / chord, best_extent)
+        pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
+        short = dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=d * chord, corner=Pc)
+    elif sampled:
+        # no lit corner in view: the shortest connection that was sampled (and carries light)
+        floor = 1e-6 * long["f"] if long is not None else 0.0
+        for r, pos, seg, light in sorted(sampled, key=lambda row: row[0]):
+            nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+            if nums["f"] > floor:
+                short = dict(nums, r=r, corner=None)
+                break
+    return dict(long=long, short=short, sweep=sweep, s=s2, k=k, mis=mis, beta=float(beta))
+
+
+def _on(sd, i, p):
+    a, b = sd.seg_a[i], sd.seg_b[i]
+    e = b - a
+    t = float(((p - a) * e).sum() / (e * e).sum())
+    return 0.0 < t < 1.0
+
+
+# =====================================================================================
+# words
+# =====================================================================================
+
+def technique_title(s: int, k: int) -> str:
+    """The course's name for technique s of a length-k path."""
+    t = k + 1 - s
+    if s == 0:
+        return "path tracing: the camera path hits the light"
+    if t == 0:
+        return "light tracing: the light path hits the lens"
+    if t == 1:
+        return "light tracing: connect to the camera"
+    if s == 1:
+        return "next event: connect to the light"
+    if t == 2:
+        return "VPL: a light vertex lights the camera ray's hit"
+    return "connect a light and a camera sub-path"
+
+
+def technique_short(s: int, k: int) -> str:
+    t = k + 1 - s
+    if s == 0:
+        return "hits the light"
+    if t == 0:
+        return "hits the lens"
+    if t == 1:
+        return "light tracing"
+    if s == 1:
+        return "next event"
+    if t == 2:
+        return "VPL"
+    return "connection"
+
+
+def _x(i) -> str:
+    return dr._sub("x", i)
+
+
+def not_importance_sampled(s: int, k: int) -> str:
+    """The factors of f_j that technique s leaves to chance (the connection's, or Le / W_e)."""
+    t = k + 1 - s
+    if s == 0:
+        return f"Le({_x(0)}→{_x(1)}), the light is found by chance"
+    if t == 0:
+        return f"Wₑ({_x(k - 1)}→{_x(k)}), the lens is found by chance"
+    left = f"Le({_x(0)})" if s == 1 else f"fₛ({_x(s - 1)})"
+    right = "Wₑ" if t == 1 else f"fₛ({_x(s)})"
+    return f"{left} · G({_x(s - 1)}↔{_x(s)}) · {right}"
+
+
+def cannot_sample_reason(scene: Scene, s: int, k: int, path=None) -> str:
+    """Why technique s cannot sample (this path or any path of this scene)."""
+    t = k + 1 - s
+    if s == 0:
+        return "a camera path cannot hit a point light"
+    if t == 0:
+        return "a light path cannot hit a pinhole"
+    if path is not None:
+        return f"{_x(s - 1)} or {_x(s)} is specular: no connection there"
+    return "no non-delta surface to connect at"
+
+
+def heuristic_name(mis: str, beta: float) -> str:
+    name = HEURISTIC_NAMES.get(mis, mis)
+    return f"{name} (β = {beta:g})" if mis == "power" else name
+
+
+# =====================================================================================
+# drawing helpers
+# =====================================================================================
+
+def _mpl_image(fig) -> Image.Image:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+
+
+def _mpl_figure(size_px, dpi=100):
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi,
+                 facecolor=np.array(BACKGROUND) / 255)
+    return fig
+
+
+def _wrap(text: str, f, width: float) -> list[str]:
+    out, line = [], ""
+    for word in text.split(" "):
+        trial = word if not line else line + " " + word
+        if f.getlength(trial) <= width or not line:
+            line = trial
+        else:
+            out.append(line)
+            line = word
+    if line:
+        out.append(line)
+    return out
+
+
+def _paragraph(draw, xy, text, f, width, fill=INK, spacing=1.3) -> int:
+    """Wrapped text; returns the y below it."""
+    x, y = xy
+    size = f.size
+    for line in _wrap(text, f, width):
+        draw.text((x, y), line, font=f, fill=fill)
+        y += round(size * spacing)
+    return y
+
+
+def _hatch_box(img, box, text=None, f=None):
+    x0, y0, x1, y1 = (int(v) for v in box)
+    w, h = x1 - x0, y1 - y0
+    if w <= 0 or h <= 0:
+        return
+    yy, xx = np.mgrid[0:h, 0:w]
+    hatch = np.where((xx + yy) % 10 < 2, 196, 228).astype(np.uint8)
+    img.paste(Image.fromarray(hatch).convert("RGB"), (x0, y0))
+    if text:
+        d = ImageDraw.Draw(img)
+        d.text(((x0 + x1) / 2, (y0 + y1) / 2), text, font=f or font(13), fill=MUTED, anchor="mm",
+               stroke_width=3, stroke_fill=(228, 228, 228))
+
+
+def _strip(values, w, h, white) -> Image.Image:
+    v = srgb(np.asarray(values, float) / white)
+    row = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB")
+    return row.resize((w, h), Image.NEAREST if w % len(v) == 0 else Image.BOX)
+
+
+NO_CONTRIBUTION = (214, 214, 210)
+
+
+def _weight_strip(weights, mask, w, h) -> Image.Image:
+    """Weights in [0, 1] through viridis; pixels where the technique has nothing, grey."""
+    from matplotlib import colormaps
+    rgb = (colormaps["viridis"](np.clip(weights, 0, 1))[:, :3] * 255).round().astype(np.uint8)
+    rgb[~mask] = NO_CONTRIBUTION
+    row = Image.fromarray(np.ascontiguousarray(rgb[None, :, :]))
+    return row.resize((w, h), Image.NEAREST if w % len(weights) == 0 else Image.BOX)
+
+
+def _colorbar(w, h) -> Image.Image:
+    from matplotlib import colormaps
+    x = np.linspace(0, 1, w)
+    rgb = (colormaps["viridis"](x)[:, :3] * 255).round().astype(np.uint8)
+    return Image.fromarray(np.ascontiguousarray(np.repeat(rgb[None], h, axis=0)))
+
+
+def _title(draw, W, title, subtitle_lines, y=18, width=None):
+    f_title, f_sub = font(30, bold=True), font(17)
+    draw.text((32, y), title, font=f_title, fill=INK)
+    y += 46
+    for line in subtitle_lines:
+        y = _paragraph(draw, (32, y), line, f_sub, (width or W) - 64, fill=(70, 70, 70))
+    return y
+
+
+# =====================================================================================
+# (a) the table of techniques
+# =====================================================================================
+
+def technique_table(bpt, scene: Scene, white: float | None = None,
+                    width: int = 1900) -> Image.Image:
+    """Veach's layout: rows k, columns s; unweighted strip over weight strip per cell."""
+    rows = bpt.lengths
+    K = max(r.length for r in rows)
+    kmin = min(r.length for r in rows)
+    S = K + 2
+    P = len(rows[0].image)
+    label_w, gap, sep = 130, 16, 34
+    cell_w = max(96, int((width - 64 - label_w - S * gap - sep) / (S + 1)))
+    if 2 * P <= cell_w < 2 * P + 24:
+        cell_w = 2 * P                       # whole pixels where it costs little
+    strip_h, weight_h, head_h, foot_h = 54, 22, 24, 40
+    row_h = head_h + strip_h + 4 + weight_h + foot_h
+    images = [r.unweighted[i] for r in rows for i in range(len(r.s)) if r.can_sample[i]]
+    images += [r.image for r in rows]
+    white = white or auto_white(images)
+    white = white if white > 0 else 1.0
+    x_cells = 32 + label_w
+    x_comb = x_cells + S * (cell_w + gap) + sep - gap
+    W = x_comb + cell_w + 32
+    f_head, f_small, f_label, f_tiny = font(20, bold=True), font(15), font(22, bold=True), font(14)
+    f_sub, f_leg = font(17), font(16)
+    r0 = rows[0]
+    sub = (f"Each cell is one technique (s light-sub-path vertices, t = k + 1 − s camera-sub-path "
+           f"vertices) rendering the length-k light on its own: its unweighted image (upper strip) "
+           f"and its MIS weight per pixel ({heuristic_name(r0.mis, r0.beta)}, lower strip). Every "
+           f"technique is an unbiased estimate of the same row; each is good at different paths, "
+           f"and MIS keeps from each what it samples best. The weighted techniques add up to the "
+           f"bidirectional estimate on the right. A length-k path has k + 2 techniques.")
+    y_head = 18 + 46 + len(_wrap(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
+    y_rows = y_head + 36
+    H = y_rows + len(rows) * row_h + (head_h + strip_h + 30) + 96
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    _title(draw, W, f"Bidirectional techniques, path lengths k = {kmin} … {K}: {scene.name}", [sub])
+
+    for s in range(S):
+        x = x_cells + s * (cell_w + gap)
+        draw.text((x + cell_w / 2, y_head), f"s = {s}", font=f_head, fill=INK, anchor="mt")
+    draw.text((x_comb + cell_w / 2, y_head), "combined (MIS)", font=f_head, fill=INK, anchor="mt")
+    xsep = x_comb - sep / 2
+    draw.line([(xsep, y_head), (xsep, y_rows + len(rows) * row_h + head_h + strip_h)],
+              fill=(205, 205, 200), width=1)
+
+    for ri, r in enumerate(rows):
+        k = r.length
+        y = y_rows + ri * row_h
+        ys = y + head_h
+        yw = ys + strip_h + 4
+        draw.text((32, ys + strip_h / 2 - 2), f"k = {k}", font=f_label, fill=INK, anchor="lm")
+        draw.text((32, ys + strip_h / 2 + 24), f"{k + 2} techniques", font=f_tiny, fill=MUTED,
+                  anchor="lm")
+        total = float(r.image.sum())
+        weights = r.weights
+        for i, s in enumerate(r.s):
+            x = x_cells + int(s) * (cell_w + gap)
+            draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
+                                       cell_w), font=f_small, fill=INK)
+            if not r.can_sample[i]:
+                _hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
+                draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+                _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
+                           f_tiny, cell_w, fill=MUTED, spacing=1.15)
+                continue
+            img.paste(_strip(r.unweighted[i], cell_w, strip_h, white), (x, ys))
+            img.paste(_weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
+            draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
+            draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+            if total > 0:
+                note = f"carries {100 * float(r.weighted[i].sum()) / total:.0f} % of the row"
+            else:
+                note = "no light of this length"
+            draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
+        draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
+        img.paste(_strip(r.image, cell_w, strip_h, white), (x_comb, ys))
+        draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
+        note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
+                if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
+        _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
+
+    # the sum over lengths: the image BPT renders
+    y = y_rows + len(rows) * row_h
+    ys = y + head_h
+    draw.text((xsep - sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
+              font=f_label, fill=INK, anchor="rm")
+    draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=f_small, fill=INK)
+    img.paste(_strip(bpt.image, cell_w, strip_h, white), (x_comb, ys))
+    draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
+
+    # legend
+    yl = ys + strip_h + 34
+    grey = (70, 70, 70)
+    draw.text((32, yl), f"Upper strips: radiance, one exposure for the whole table (white = "
+              f"{white:.3g} W·m⁻¹·rad⁻¹, sRGB); one column per camera pixel ({P} pixels).  "
+              f"{r0.spp} samples per pixel, seed {r0.seed}.", font=f_leg, fill=grey)
+    yl += 34
+    label = "Lower strips: MIS weight"
+    draw.text((32, yl + 10), label, font=f_leg, fill=grey, anchor="lm")
+    xb = 32 + f_leg.getlength(label) + 14
+    draw.text((xb, yl + 10), "0", font=f_leg, fill=INK, anchor="lm")
+    xb += 16
+    img.paste(_colorbar(300, 20), (int(xb), yl))
+    draw.rectangle((xb, yl, xb + 300, yl + 20), outline=(180, 180, 176))
+    draw.text((xb + 308, yl + 10), "1", font=f_leg, fill=INK, anchor="lm")
+    xb += 350
+    for swatch, text in ((NO_CONTRIBUTION, "the technique found no path through this pixel"),
+                         (None, "the technique cannot sample any path of this scene")):
+        if swatch is None:
+            _hatch_box(img, (int(xb), yl, int(xb) + 40, yl + 20))
+        else:
+            draw.rectangle((xb, yl, xb + 40, yl + 20), fill=swatch)
+        draw.rectangle((xb, yl, xb + 40, yl + 20), outline=(180, 180, 176))
+        draw.text((xb + 50, yl + 10), text, font=f_leg, fill=grey, anchor="lm")
+        xb += 50 + f_leg.getlength(text) + 36
+    return img
+
+
+def _fit(text, f, width):
+    if f.getlength(text) <= width:
+        return text
+    while text and f.getlength(text + "…") > width:
+        text = text[:-1]
+    return text + "…"
+
+
+# =====================================================================================
+# (b) all the techniques of one path
+# =====================================================================================
+
+def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Image.Image:
+    k = ex["k"]
+    S = k + 2
+    cols = 3 if S <= 6 else 4
+    nrows = math.ceil(S / cols)
+    pw, ph = 520, 410
+    gx, head, foot = 26, 64, 92
+    W = 32 * 2 + cols * pw + (cols - 1) * gx
+    sub = [f"One path x₀ … x{dr._sub('', k)} of length {k}, drawn once for each technique s = 0 … {k + 1}: "
+           f"s vertices come from a light sub-path (orange), t = {k + 1} − s from a camera sub-path "
+           f"(blue), and the dashed connection edge joins them. Every technique importance samples "
+           f"some factors of f(x̄) and leaves others to chance; no single technique importance samples "
+           f"all the terms. MIS weighs each by how likely it was to build this path "
+           f"({heuristic_name(mis, beta)}); the weights sum to 1."]
+    y0 = 18 + 46 + len(_wrap(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
+    H = y0 + nrows * (head + ph + foot + 18) + 10
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    _title(draw, W, "All possible bidirectional techniques", sub)
+    dr.legend(draw, (32, y0 - 24), [("dot", dr.LIGHT_PATH, "vertex on a light sub-path"),
+                                   ("dot", dr.CAMERA_PATH, "vertex on a camera sub-path"),
+                                   ("line", (90, 90, 90), "sampled edge (arrow: direction of sampling)"),
+                                   ("dash", dr.CONNECTION, "connection edge")], size=16)
+    f_t, f_n, f_w, f_s = font(20, bold=True), font(16), font(22, bold=True), font(15)
+    for s in range(S):
+        col, row = s % cols, s // cols
+        x = 32 + col * (pw + gx)
+        y = y0 + row * (head + ph + foot + 18)
+        t = k + 1 - s
+        able = bool(ex["can_sample"][s])
+        draw.text((x, y), f"s = {s}, t = {t}", font=f_t, fill=INK if able else MUTED)
+        draw.text((x, y + 30), technique_title(s, k), font=f_n, fill=(70, 70, 70) if able else MUTED)
+        canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
+        d = ImageDraw.Draw(canvas)
+        if able:
+            dr.draw_path(d, tf, ex["pos"], s, note=False, label_size=17)
+        else:
+            dr.draw_path(d, tf, ex["pos"], s, light_color=dr.GREYED, camera_color=dr.GREYED,
+                         connection_color=dr.GREYED, note=False, label_size=17)
+        panel = dr.finish(canvas, tf)
+        if not able:
+            veil = Image.new("RGB", panel.size, BACKGROUND)
+            panel = Image.blend(panel, veil, 0.35)
+        img.paste(panel, (x, y + head))
+        draw.rectangle((x, y + head, x + pw - 1, y + head + ph - 1), outline=(205, 205, 200))
+        note = dr.path_note(s, k)
+        yf = y + head + ph + 8
+        if able:
+            w = ex["weights"][s]
+            draw.text((x, yf), f"w{dr._sub('', s)} = {w:.3f}", font=f_w, fill=INK)
+            bar_x = x + 150
+            draw.rectangle((bar_x, yf + 6, bar_x + 240, yf + 22), outline=(180, 180, 176))
+            draw.rectangle((bar_x, yf + 6, bar_x + 240 * float(w), yf + 22), fill=(45, 45, 45))
+            draw.text((x, yf + 36), "not importance sampled: " + not_importance_sampled(s, k), font=f_s,
+                      fill=(70, 70, 70))
+            if note:
+                draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
+        else:
+            draw.text((x, yf), f"w{dr._sub('', s)} = 0", font=f_w, fill=MUTED)
+            draw.text((x, yf + 36), "cannot sample this path: " + cannot_sample_reason(scene, s, k, ex),
+                      font=f_s, fill=MUTED)
+            if note:
+                draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
+            cx, cy = x + pw / 2, y + head + ph / 2
+            draw.text((cx, cy), "cannot sample", font=font(30, bold=True), fill=(105, 105, 105),
+                      anchor="mm", stroke_width=6, stroke_fill=BACKGROUND)
+    return img
+
+
+# =====================================================================================
+# (c) high and low MIS weight
+# =====================================================================================
+
+def _bars(nums, s_conn, mis, beta, size, highlight):
+    fig = _mpl_figure(size)
+    ax = fig.add_axes([0.13, 0.2, 0.84, 0.68])
+    k = nums["k"]
+    S = k + 2
+    xs = np.arange(S)
+    w = nums["weights"]
+    colors = []
+    for s in range(S):
+        if s == s_conn:
+            colors.append(np.array(highlight) / 255)
+        else:
+            colors.append(np.array((150, 150, 150)) / 255)
+    ax.bar(xs, w, color=colors, width=0.66, zorder=3)
+    for s in range(S):
+        if not nums["can_sample"][s]:
+            ax.text(s, 0.03, "cannot\nsample", ha="center", va="bottom", fontsize=10, color="0.45")
+        else:
+            v = w[s]
+            txt = f"{v:.3f}" if v >= 1e-3 else f"{v:.1e}"
+            ax.text(s, v + 0.025, txt, ha="center", va="bottom", fontsize=12,
+                    color="black", fontweight="bold" if s == s_conn else "normal")
+    ax.set_xticks(xs, [f"s={s}\nt={k + 1 - s}" for s in range(S)], fontsize=12)
+    ax.set_ylim(0, 1.12)
+    ax.set_yticks([0, 0.5, 1])
+    ax.tick_params(axis="y", labelsize=11)
+    ax.set_ylabel("MIS weight", fontsize=12)
+    ax.set_title(f"weights of every technique for this path ({HEURISTIC_NAMES.get(mis, mis).split(' (')[0]})",
+                 fontsize=12, color="0.25")
+    ax.set_facecolor(np.array(BACKGROUND) / 255)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    ax.grid(axis="y", color="0.88", zorder=0)
+    return _mpl_image(fig)
+
+
+def _sweep_plot(data, size):
+    sw = data["sweep"]
+    s = data["s"]
+    fig = _mpl_figure(size)
+    ax = fig.add_axes([0.16, 0.25, 0.80, 0.72])
+    r = sw["r"]
+    ax.loglog(r, sw["unweighted"], color="0.55", lw=2.4, ls="--",
+              label=f"f / p{dr._sub('', s)}: technique s = {s} alone")
+    ax.loglog(r, sw["weight"], color=np.array(dr.CAMERA_PATH) / 255, lw=2.6,
+              label=f"w{dr._sub('', s)}: its MIS weight")
+    ax.loglog(r, sw["weighted"], color="black", lw=2.8,
+              label=f"w{dr._sub('', s)} · f / p{dr._sub('', s)}: what MIS adds")
+    if data["short"] is not None:
+        ax.axvline(data["short"]["r"], color="0.35", lw=1.2, ls=":")
+        ax.text(data["short"]["r"] * 0.88, ax.get_ylim()[1] * 0.6, "the middle\npanel's edge",
+                color="0.35", fontsize=11, va="top", ha="left")
+    ax.set_xlabel(f"connection length ‖{_x(s - 1)} − {_x(s)}‖", fontsize=13)
+    ax.tick_params(labelsize=11)
+    ax.grid(True, which="major", color="0.88")
+    ax.set_facecolor(np.array(BACKGROUND) / 255)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    ax.invert_xaxis()
+    ax.legend(loc="upper center", bbox_to_anchor=(0.42, -0.09), fontsize=12, frameon=False)
+    return _mpl_image(fig)
+
+
+def _inset_place(panel: Image.Image, path_mask: np.ndarray, size: int, near, margin: int = 6,
+                 step: int = 6):
+    """Where (figure px) an inset of ``size`` hides least: the path counts 50 × the scene.
+
+    Ties go to the place nearest ``near`` (the magnified spot).
+    """
+    a = np.asarray(panel.convert("RGB"), dtype=np.int32)
+    ink = (np.abs(a - np.array(BACKGROUND)).sum(axis=2) > 40).astype(np.int64)
+    ink += 50 * path_mask.astype(np.int64)
+    pad = 6                                  # keep a little air around the inset
+    S = np.zeros((ink.shape[0] + 1, ink.shape[1] + 1), dtype=np.int64)
+    S[1:, 1:] = ink.cumsum(0).cumsum(1)
+    H, W = ink.shape
+    best, best_key = (margin, margin), None
+    for y in range(margin, H - size - margin + 1, step):
+        for x in range(margin, W - size - margin + 1, step):
+            x0, y0 = max(0, x - pad), max(0, y - pad)
+            x1, y1 = min(W, x + size + pad), min(H, y + size + pad)
+            covered = S[y1, x1] - S[y0, x1] - S[y1, x0] + S[y0, x0]
+            dist = math.hypot(x + size / 2 - near[0], y + size / 2 - near[1])
+            key = (int(covered), dist)
+            if best_key is None or key < best_key:
+                best, best_key = (x, y), key
+    return best
+
+
+def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
+    s = data["s"]
+    mis, beta = data["mis"], data["beta"]
+    pw, ph = 560, 470
+    bar_h = 300
+    sweep_w = 540
+    gx = 30
+    W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
+    conn = f"{_x(s - 1)}{_x(s)}"
+    sub = [f"Technique s = {s}, t = {data['k'] + 1 - s} builds {_x(0)}{_x(1)} from the light and "
+           f"{_x(3)}{_x(2)} from the camera and connects them by the edge {conn}. Nothing samples "
+           f"that edge, so its estimate f / p{dr._sub('', s)} keeps the geometry term "
+           f"G({_x(s - 1)}↔{_x(s)}) ∝ 1 / ‖{_x(s - 1)} − {_x(s)}‖, which diverges as the edge "
+           f"shrinks: the splotches of VPL rendering. The techniques that do sample the edge (by "
+           f"shooting a ray from {_x(s - 1)} or from {_x(s)}) have a pdf ∝ 1 / ‖{_x(s - 1)} − {_x(s)}‖ "
+           f"for the same path, so MIS ({heuristic_name(mis, beta)}) gives the connection a weight "
+           f"∝ ‖{_x(s - 1)} − {_x(s)}‖, and the weighted estimate stays finite."]
+    y0 = 18 + 46 + len(_wrap(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
+    text_h = 104
+    H = y0 + 64 + ph + 10 + bar_h + text_h + 20
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    _title(draw, W, "High MIS weight, low MIS weight: the singularity is cancelled", sub)
+    dr.legend(draw, (32, y0 - 26), [("dot", dr.LIGHT_PATH, "light sub-path"),
+                                   ("dot", dr.CAMERA_PATH, "camera sub-path"),
+                                   ("dash", dr.CONNECTION, f"connection edge {conn}")], size=16)
+    f_t, f_n, f_txt, f_big = font(22, bold=True), font(16), font(17), font(19, bold=True)
+    cases = [("long", "High MIS weight", "a long connection edge", (34, 102, 196)),
+             ("short", "Low MIS weight: singularity cancelled", "a very short connection edge",
+              (34, 102, 196))]
+    for ci, (key, title, what, color) in enumerate(cases):
+        x = 32 + ci * (pw + gx)
+        y = y0
+        nums = data[key]
+        draw.text((x, y), title, font=f_t, fill=INK)
+        draw.text((x, y + 32), what + f" ({_x(1)}: light sub-path, {_x(2)}: camera sub-path)",
+                  font=f_n, fill=(70, 70, 70))
+        if nums is None:
+            _hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
+                       font(18))
+            continue
+        canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
+        dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
+                     labels=key == "long" or nums["r"] * tf.scale >= 40)
+        # a close-up of the connection edge, if it is too short to see
+        zoom = key == "short" and nums["r"] * tf.scale < 40
+        panel = _with_inset(scene, canvas, tf, nums, s) if zoom else dr.finish(canvas, tf)
+        img.paste(panel, (x, y + 64))
+        draw.rectangle((x, y + 64, x + pw - 1, y + 64 + ph - 1), outline=(205, 205, 200))
+        yb = y + 64 + ph + 10
+        img.paste(_bars(nums, s, mis, beta, (pw, bar_h), dr.CONNECTION), (x, yb))
+        yt = yb + bar_h + 4
+        u, w = nums["unweighted"][s], nums["weights"][s]
+        draw.text((x + 10, yt), f"‖{_x(1)} − {_x(2)}‖ = {nums['r']:.3g}", font=f_big, fill=INK)
+        draw.text((x + 10, yt + 30), f"technique s = {s} alone:  f / p{dr._sub('', s)} = {u:.3g}",
+                  font=f_txt, fill=INK)
+        draw.text((x + 10, yt + 56), f"with MIS:  w{dr._sub('', s)} · f / p{dr._sub('', s)} = "
+                  f"{w:.3g} × {u:.3g} = {w * u:.3g}", font=f_txt, fill=INK)
+        draw.text((x + 10, yt + 82), "(f / p: the estimate of the path's pixel, W·m⁻¹·rad⁻¹)",
+                  font=font(14), fill=MUTED)
+
+    # the shrinking edge
+    x = 32 + 2 * (pw + gx)
+    y = y0
+    draw.text((x, y), "As the edge shrinks", font=f_t, fill=INK)
+    draw.text((x, y + 32), f"the short path, {_x(1)} and {_x(2)} slid into the corner"
+              if data["sweep"] is not None else "", font=f_n, fill=(70, 70, 70))
+    if data["sweep"] is None:
+        _hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph),
+                   "no lit corner in view of the camera", font(18))
+    else:
+        plot = _sweep_plot(data, (sweep_w, ph + 10 + bar_h))
+        img.paste(plot, (x, y + 64))
+        yt = y + 64 + ph + 10 + bar_h + 4
+        sw = data["sweep"]
+        lo, hi = float(sw["weighted"].min()), float(sw["weighted"].max())
+        _paragraph(draw, (x + 10, yt), f"f / p{dr._sub('', s)} grows like 1 / ‖{_x(1)} − {_x(2)}‖, "
+                   f"w{dr._sub('', s)} falls like ‖{_x(1)} − {_x(2)}‖; their product stays between "
+                   f"{lo:.2g} and {hi:.2g}.", f_txt, sweep_w - 20)
+    return img
+
+
+def _outer_corners(a, b):
+    """The two corner indices whose joining lines outline the zoom (they cross neither box)."""
+    (ax0, ay0), (ax1, ay1) = a[0], a[2]
+    (bx0, by0), (bx1, by1) = b[0], b[2]
+    right = bx0 >= ax1
+    left = bx1 <= ax0
+    below = by0 >= ay1
+    above = by1 <= ay0
+    if (right or left) and (below or above):          # diagonal: the two other corners
+        return (0, 2) if (right and above) or (left and below) else (1, 3)
+    if right or left:
+        return (1, 2) if left else (0, 3)
+    return (2, 3) if above else (0, 1)
+
+
+def _with_inset(scene, canvas, tf, nums, s):
+    """The finished panel with a magnified view of the connection edge where it hides least."""
+    pos = nums["pos"]
+    a, b = pos[s - 1], pos[s]
+    mid = 0.5 * (a + b)
+    r = float(np.hypot(*(b - a)))
+    half = 2.2 * r
+    view = (mid[0] - half, mid[1] - half, mid[0] + half, mid[1] + half)
+    size = 200
+    icanvas, itf = dr.draw_scene(scene, size=(size, size), view=view, margin=0)
+    dr.draw_path(ImageDraw.Draw(icanvas), itf, pos, s, note=False, label_size=16, radius=5.5,
+                 arrows=False)
+    inset = dr.finish(icanvas, itf)
+    q0, q1 = tf(np.array([view[0], view[3]])), tf(np.array([view[2], view[1]]))
+    box = (min(q0[0], q1[0]) - 3, min(q0[1], q1[1]) - 3, max(q0[0], q1[0]) + 3, max(q0[1], q1[1]) + 3)
+    bx, by = (box[0] + box[2]) / 2, (box[1] + box[3]) / 2
+    from dataclasses import replace
+    flat = replace(tf, supersample=1)
+    mask = Image.new("RGB", flat.size, (0, 0, 0))
+    white = (255, 255, 255)
+    dr.draw_path(ImageDraw.Draw(mask), flat, pos, s, light_color=white, camera_color=white,
+                 connection_color=white, note=False, width=5, radius=7, labels=False,
+                 arrows=False)
+    ox, oy = _inset_place(dr.finish(canvas, tf), np.asarray(mask)[..., 0] > 0, size, (bx, by))
+    # the magnified spot boxed, joined to the inset by the two outer corner lines
+    d = ImageDraw.Draw(canvas)
+    spot = [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]
+    frame = [(ox, oy), (ox + size, oy), (ox + size, oy + size), (ox, oy + size)]
+    for i in _outer_corners(spot, frame):
+        d.line([(tf.px(spot[i][0]), tf.px(spot[i][1])), (tf.px(frame[i][0]), tf.px(frame[i][1]))],
+               fill=(110, 110, 110), width=round(tf.px(1.0)))
+    d.rectangle([tf.px(v) for v in box], outline=(50, 50, 50), width=round(tf.px(1.8)))
+    out = dr.finish(canvas, tf)
+    out.paste(inset, (ox, oy))
+    d = ImageDraw.Draw(out)
+    d.rectangle((ox - 1, oy - 1, ox + size, oy + size), outline=(50, 50, 50), width=2)
+    mag = size / (2 * half) / tf.scale
+    d.text((ox + 8, oy + size - 8), f"×{mag:.0f}", font=font(16, bold=True), fill=INK, anchor="ld",
+           stroke_width=3, stroke_fill=BACKGROUND)
+    d.text((ox + size - 8, oy + size - 8), f"‖{_x(s - 1)} − {_x(s)}‖ = {r:.2g}", font=font(15),
+           fill=INK, anchor="rd", stroke_width=3, stroke_fill=BACKGROUND)
+    return out
+
+
+# =====================================================================================
+# the entry point
+# =====================================================================================
+
+def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024, seed: int = 0,
+                            mis: str = "balance", beta: float = 2.0,
+                            max_length: int | None = None) -> list[Path]:
+    """Write ``technique_table.png``, ``all_techniques.png`` and ``mis_weights.png``.
+
+    ``length`` is the length of the example path of ``all_techniques.png`` and, by
+    default, the longest row K of the table (``max_length`` overrides K).  The table
+    comes from one :func:`~flatland.render.render_bpt` call over k = 1 … K with
+    ``spp`` samples per pixel; the other two figures from a few sampled or
+    constructed paths (fixed seeds derived from ``seed``).  Returns the paths written.
+    """
+    from .render import _check_settings, _heuristic, render_bpt
+
+    K = length if max_length is None else max_length
+    _check_settings(length, spp, seed)
+    _check_settings(K, spp, seed)
+    _heuristic(mis, beta)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise SceneError("--out", f"{str(out)!r} is a file; give a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    sd = compile_scene(scene)
+
+    written = []
+    bpt = render_bpt(scene, 1, K, spp, seed, mis, beta, compiled=sd)
+    p = out / "technique_table.png"
+    technique_table(bpt, scene).save(p)
+    written.append(p)
+
+    ex = example_path(scene, length, seed=seed + 1, mis=mis, beta=beta, compiled=sd)
+    p = out / "all_techniques.png"
+    if ex is None:
+        _nothing("All possible bidirectional techniques",
+                 f"No sampled path of length {length} in {scene.name} has only non-delta (diffuse "
+                 f"or glossy) inner vertices, so no single path can be built by every connection "
+                 f"technique: try another --length or --seed.").save(p)
+    else:
+        all_techniques_figure(scene, ex, mis, beta).save(p)
+    written.append(p)
+
+    data = mis_weights_data(scene, seed=seed + 3, mis=mis, beta=beta, compiled=sd)
+    p = out / "mis_weights.png"
+    mis_weights_figure(scene, data).save(p)
+    written.append(p)
+    return written
+
+
+def _nothing(title, text):
+    img = Image.new("RGB", (1400, 160), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    _title(draw, 1400, title, [text])
+    return img
