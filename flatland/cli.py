@@ -67,9 +67,27 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="small sizes (under 3 minutes)")
     bench.add_argument("--json", default=None, help="also write the figures to this JSON file")
 
-    from .inspector.view import add_arguments as _inspect_arguments  # flatland inspect
-    _inspect_arguments(sub.add_parser("inspect", help="live inspector: how a pixel got its value, "
-                                      "technique by technique (--screenshot FILE: headless .png)"))
+    i = sub.add_parser("inspect", help="live inspector: how a pixel got its value, "
+                       "technique by technique (--screenshot FILE: headless .png)")
+    i.add_argument("scene", help="a .toml scene file or a built-in scene name")
+    i.add_argument("--length", "-k", type=int, default=3, help="path length k (edges), default 3")
+    i.add_argument("--spp", type=int, default=1024,
+                   help="samples per pixel the progressive render refines to, default 1024")
+    i.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    i.add_argument("--pixel", type=int, default=None,
+                   help="the pixel to inspect (default: the middle one; with --screenshot, "
+                        "one where every technique finds paths)")
+    i.add_argument("--technique", "-s", type=int, default=None,
+                   help="show the paths of technique s only (default: all)")
+    i.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
+    _mis_arguments(i)
+    i.add_argument("--screenshot", default=None, metavar="FILE",
+                   help="render headless, save a .png and exit")
+
+    g = sub.add_parser("figures", help="every course figure, index.json and a README gallery")
+    g.add_argument("--out", "-o", default="figures", help="directory to write to, default figures/")
+    g.add_argument("--quick", action="store_true", help="small sample counts (under 2 minutes)")
+    g.add_argument("--seed", type=int, default=0, help="random seed, default 0")
 
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
@@ -191,6 +209,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "inspect":
             from .inspector.view import run as inspect_run
             return inspect_run(args)
+        if args.command == "figures":
+            from .figures import run_cli as figures_run
+            return figures_run(args)
         if args.command == "scenes":
             from . import builtin_names
             print("\n".join(builtin_names()))
