@@ -1,0 +1,687 @@
+"""The inspector's state: the scene, its renders, and the paths through one pixel.
+
+No matplotlib here: this is the model behind :mod:`flatland.inspector.view`, and it
+can be driven (and tested) on its own::
+
+    state = InspectorState(load_scene("cornell"), length=3)
+    state.step()                       # first pass: a low-spp image, quickly
+    while state.step():                # refine: every pass doubles the sample count
+        ...
+    im = state.images()                # a TechniqueImages, all passes combined
+    paths = state.select_pixel(40)     # how did pixel 40 get its value?
+    paths.paths[2][0].pdfs             # p_s'(x̄) of technique 2's first path, every s'
+
+Progressive rendering.  After every change that alters the image (length, heuristic,
+a light) the accumulated passes are dropped and rendering starts again.  Pass 0 has
+``first_spp`` samples per pixel; each later pass has as many samples as all the
+passes before it, so the total doubles, up to ``spp``.  No pass has more than
+``MAX_PASS_SAMPLES`` pixel samples, so that a timer can run one pass at a time
+without freezing a window.  Pass i draws its sub-paths from its own seed
+(:func:`pass_seed`; pass 0 uses ``seed`` itself, so that it is exactly
+``render_techniques(scene, length, first_spp, seed)``), and the passes are
+independent estimates, combined by their sample counts:
+
+    mean = Σ n_i m_i / N,    stderr = √(Σ n_i² e_i²) / N,     N = Σ n_i.
+
+The pass sizes depend on the settings alone, never on the clock, so every image is a
+function of the scene, the settings and the seed.
+
+Lights.  The point lights and the *light shapes* (open polylines, or any polyline
+that only emits, whose every segment emits) are the movable lights, in that order:
+``state.lights[i]``.  ``move_light(i, centre)`` translates light i, and
+``set_light_size(i, length)`` scales it about its centre, keeping its power
+Φ (the radiance scales as 1/length): a segment light of length 0 becomes a point
+light of intensity I = Φ / 2π, and a point light given a length becomes a two-sided
+horizontal segment light with Le = Φ / (4 · length).
+
+Pixel paths.  ``select_pixel(j)`` samples sub-path pairs through pixel j with the
+same kernels as the renderer (:func:`flatland.kernels.diagnostics.sample_technique_paths`)
+and keeps, for every technique s, the first few paths it builds that contribute to
+pixel j (for light tracing, t ≤ 1, the ones that land in j).  For each it records
+the unweighted estimate f_j(x̄)/p_s(x̄), the pdf p_{s'}(x̄) of every technique s'
+computed from scratch (:class:`flatland.mis_reference.PathPdfs`), the MIS weights
+from those pdfs (:func:`flatland.mis_reference.reference_weights`) and the weights of
+the renderer's fast bookkeeping, for comparison.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import SceneError
+from ..render import TechniqueImages, _heuristic, render_techniques
+from ..scene import Material, PointLight, Scene, Shape, compile_scene
+
+#: at most this many pixel samples (pixels × spp) in one progressive pass
+MAX_PASS_SAMPLES = 1 << 15
+
+
+def pass_seed(seed: int, i: int) -> int:
+    """The seed of progressive pass i: ``seed`` itself for pass 0, a hash of (seed, i) after."""
+    if i == 0:
+        return int(seed)
+    state = np.random.SeedSequence([int(seed), int(i)]).generate_state(1, dtype=np.uint64)
+    return int(state[0] >> np.uint64(1))
+
+
+def pass_sizes(spp: int, first_spp: int, n_pixels: int, done=()) -> list[int]:
+    """Samples per pixel of every pass: first, then doubling the total, capped per pass.
+
+    ``done``: the passes already rendered, which the schedule continues.
+    """
+    cap = max(1, MAX_PASS_SAMPLES // n_pixels)
+    sizes = list(done)
+    total = sum(sizes)
+    while total < spp:
+        n = min(max(first_spp, total), spp - total, cap)
+        sizes.append(n)
+        total += n
+    return sizes
+
+
+# ---------------------------------------------------------------------------------
+# lights
+
+
+def _polyline_centre(points: np.ndarray, closed: bool) -> np.ndarray:
+    """Arc-length centroid of a polyline."""
+    q = np.vstack([points, points[:1]]) if closed else points
+    ell = np.hypot(*np.diff(q, axis=0).T)
+    mid = 0.5 * (q[1:] + q[:-1])
+    return (mid * ell[:, None]).sum(axis=0) / ell.sum()
+
+
+def _sides(m: Material) -> int:
+    return 2 if m.emission_side == "both" else 1
+
+
+@dataclass(frozen=True)
+class LightSpec:
+    """A movable light: its centre, its size (0: a point light) and its shape.
+
+    ``template`` is the polyline relative to the centre at unit total length, and
+    ``materials`` its segments' materials at length ``ref_size``; at length ℓ their
+    radiance is scaled by ref_size / ℓ, so that the power stays Φ.  ``origin`` is
+    ``("point", i)`` or ``("shape", i)``: where the light came from in the scene.
+    """
+
+    name: str
+    centre: tuple[float, float]
+    size: float
+    template: np.ndarray
+    closed: bool
+    materials: tuple[Material, ...]
+    power: float
+    origin: tuple[str, int]
+    ref_size: float
+
+    @property
+    def kind(self) -> str:
+        return "point" if self.size == 0 else "segment"
+
+    @property
+    def intensity(self) -> float:
+        """As a point light: I = Φ / 2π (W·rad⁻¹)."""
+        return self.power / (2 * math.pi)
+
+    def points(self) -> np.ndarray:
+        """The polyline at the current size (just the centre for a point light)."""
+        c = np.asarray(self.centre, float)
+        if self.size == 0:
+            return c[None, :]
+        return c + self.template * self.size
+
+    def segment_materials(self, index: int) -> tuple[tuple[Material, ...], bool]:
+        """The materials at the current size, and whether they are the scene's own."""
+        if self.origin[0] == "shape" and self.size == self.ref_size:
+            return self.materials, True
+        scale = self.ref_size / self.size
+        out = tuple(replace(m, name=f"{m.name} @light{index}", emission=m.emission * scale)
+                    for m in self.materials)
+        return out, False
+
+
+def _light_specs(scene: Scene) -> tuple[list[LightSpec], list[int]]:
+    """Movable lights of a scene (point lights, then light shapes) and the light shapes' indices."""
+    specs = []
+    for i, l in enumerate(scene.lights):
+        # a two-sided horizontal unit segment of power Φ = 2π I: Le = Φ / 4
+        power = 2 * math.pi * l.intensity
+        mat = Material(name=f"{l.name} (segment)", type="diffuse", albedo=0.0,
+                       emission=power / 4, emission_side="both")
+        specs.append(LightSpec(name=l.name, centre=tuple(l.position), size=0.0,
+                               template=np.array([[-0.5, 0.0], [0.5, 0.0]]), closed=False,
+                               materials=(mat,), power=power, origin=("point", i),
+                               ref_size=1.0))
+    light_shapes = []
+    for i, sh in enumerate(scene.shapes):
+        mats = [scene.materials[m] for m in sh.materials]
+        if not all(m.emission > 0 for m in mats):
+            continue
+        if sh.closed and not all(m.albedo == 0 and m.type == "diffuse" for m in mats):
+            continue     # an emitting enclosure (the furnace) is not a lamp to carry around
+        a, b = sh.segments()
+        ell = np.hypot(*(b - a).T)
+        power = float(sum(2 * m.emission * e * _sides(m) for m, e in zip(mats, ell)))
+        size = float(ell.sum())
+        centre = _polyline_centre(sh.points, sh.closed)
+        specs.append(LightSpec(name=sh.name or f"light {len(specs)}", centre=tuple(centre),
+                               size=size, template=(sh.points - centre) / size, closed=sh.closed,
+                               materials=tuple(mats), power=power, origin=("shape", i),
+                               ref_size=size))
+        light_shapes.append(i)
+    return specs, light_shapes
+
+
+def _build_scene(base: Scene, specs: list[LightSpec], light_shapes: list[int]) -> Scene:
+    """The base scene with its movable lights replaced by ``specs``."""
+    materials = dict(base.materials)
+    shapes = [s for i, s in enumerate(base.shapes) if i not in light_shapes]
+    lights = []
+    for index, spec in enumerate(specs):
+        if spec.size == 0:
+            lights.append(PointLight(position=spec.centre, intensity=spec.intensity, name=spec.name))
+            continue
+        mats, own = spec.segment_materials(index)
+        for m in mats:
+            materials[m.name] = m
+        shapes.append(Shape(points=spec.points(), materials=tuple(m.name for m in mats),
+                            closed=spec.closed, name=spec.name))
+    return replace(base, materials=materials, shapes=shapes, lights=lights)
+
+
+# ---------------------------------------------------------------------------------
+# paths through a pixel
+
+
+@dataclass
+class SamplePath:
+    """One path x̄ = x_0 … x_k built by technique s, with its pdfs and weights.
+
+    ``positions[i]`` is x_i; x_0 … x_{s−1} come from the light sub-path, x_s … x_k from
+    the camera sub-path, and x_{s−1} x_s is the connection edge (none for s = 0, where
+    the camera sub-path hits an emitter, and t = 0, where the light sub-path hits the
+    lens).  ``value`` is f_j(x̄)/p_s(x̄) as the renderer computes it; ``pdfs[s']`` is
+    p_{s'}(x̄) and ``can_sample[s']`` says whether technique s' can build x̄ at all;
+    ``counts[s']`` is the sample count n_{s'} the heuristics use (P for t ≤ 1, else 1);
+    ``weights`` are the weights of the chosen heuristic from those pdfs,
+    ``fast_weights`` the renderer's (kernels/mis.py), which should agree.
+    """
+
+    s: int
+    k: int
+    index: int
+    positions: np.ndarray
+    segments: np.ndarray
+    light: int
+    value: float
+    splat_pixel: int
+    pdfs: np.ndarray
+    can_sample: np.ndarray
+    counts: np.ndarray
+    weights: np.ndarray
+    fast_weights: np.ndarray
+
+    @property
+    def t(self) -> int:
+        return self.k + 1 - self.s
+
+    @property
+    def weight(self) -> float:
+        """w_s(x̄), the weight of the technique that built the path."""
+        return float(self.weights[self.s])
+
+    @property
+    def weighted(self) -> float:
+        """w_s(x̄) f_j(x̄)/p_s(x̄): what the path adds to the combined estimate."""
+        return self.weight * self.value
+
+    @property
+    def light_vertices(self) -> np.ndarray:
+        return self.positions[:self.s]
+
+    @property
+    def camera_vertices(self) -> np.ndarray:
+        return self.positions[self.s:]
+
+    @property
+    def connection(self) -> np.ndarray | None:
+        """The connection edge [x_{s−1}, x_s], or None (s = 0, t = 0)."""
+        if 1 <= self.s <= self.k:
+            return self.positions[self.s - 1:self.s + 1]
+        return None
+
+
+@dataclass
+class PixelPaths:
+    """Sample paths of every technique through one pixel (``paths[s]``: a list).
+
+    ``pairs`` sub-path pairs were drawn; technique s built ``found[s]`` paths that
+    contribute to the pixel, of which ``paths[s]`` were kept (see compute_pixel_paths).
+    """
+
+    pixel: int
+    length: int
+    mis: str
+    beta: float
+    pairs: int
+    paths: dict[int, list[SamplePath]]
+    found: dict[int, int] = field(default_factory=dict)   # paths each technique found
+    choose: str = "contribution"
+
+    def all(self) -> list[SamplePath]:
+        return [p for s in sorted(self.paths) for p in self.paths[s]]
+
+
+def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: float,
+                        per_technique: int = 3, pairs: int | None = None,
+                        max_pairs: int = 16384, can_sample=None,
+                        choose: str = "contribution") -> PixelPaths:
+    """Up to ``per_technique`` paths of each technique that contribute to ``pixel``.
+
+    Starts with ``pairs`` sub-path pairs (default 24 per pixel of the image, within
+    1024 … 4096) and, while a technique that ``can_sample`` (a bool per s; default
+    all) has found no path, draws ``max_pairs`` instead.  Pair i always comes from
+    stream (seed, pixel, i), so the larger batch extends the smaller one.
+
+    Which of the paths a technique found are kept: ``"contribution"`` (default)
+    resamples them in proportion to f_j/p_s, without replacement, so the paths shown
+    are distributed like the technique's share of the pixel value (where the value
+    comes from, not the many paths that add almost nothing); ``"first"`` keeps the
+    first ones drawn.  Both are deterministic: the resampling draws from a generator
+    seeded by (seed, pixel, s).
+    """
+    from ..kernels.diagnostics import sample_technique_paths
+    from ..mis_reference import PathPdfs, reference_weights
+
+    heuristic = _heuristic(mis, beta)
+    k, P = length, sd.cam_pixels
+    S = k + 2
+    wanted = np.ones(S, bool) if can_sample is None else np.asarray(can_sample, bool)
+    if pairs is None:
+        pairs = int(min(max(24 * P, 1024), 4096))
+    pairs = min(pairs, max(max_pairs, 1))
+    while True:
+        pos, seg, value, _, light, splat, weights_all = sample_technique_paths(
+            sd, k, pixel, seed, pairs, heuristic, float(beta))
+        found = ((value != 0) & (splat == pixel)).any(axis=0)
+        if (found | ~wanted).all() or pairs >= max_pairs:
+            break
+        pairs = max_pairs       # one more, larger batch (it repeats the first: same streams)
+    counts = np.array([P if k + 1 - s <= 1 else 1 for s in range(S)], dtype=np.int64)
+    out = {s: [] for s in range(S)}
+    found = {}
+    for s in range(S):
+        hits = np.flatnonzero((value[:, s] != 0) & (splat[:, s] == pixel))
+        found[s] = len(hits)
+        if choose == "contribution" and len(hits) > per_technique:
+            rng = np.random.default_rng([int(seed), int(pixel), s])
+            share = np.abs(value[hits, s])
+            share = share / share.sum() if share.sum() > 0 else None
+            hits = np.sort(rng.choice(hits, size=per_technique, replace=False, p=share))
+        elif choose not in ("contribution", "first"):
+            raise SceneError("paths", f"unknown path choice {choose!r}: 'contribution' or 'first'")
+        for i in hits[:per_technique]:
+            pdf = PathPdfs(sd, pos[i, s], seg[i, s], light[i, s])
+            able = np.array([pdf.can_sample(q) for q in range(S)])
+            pdfs = np.array([pdf.technique_pdf(q) for q in range(S)])
+            w = reference_weights(sd, pos[i, s], seg[i, s], light[i, s], heuristic, beta)
+            out[s].append(SamplePath(
+                s=s, k=k, index=int(i), positions=pos[i, s].copy(), segments=seg[i, s].copy(),
+                light=int(light[i, s]), value=float(value[i, s]), splat_pixel=int(splat[i, s]),
+                pdfs=pdfs, can_sample=able, counts=counts, weights=np.asarray(w, float),
+                fast_weights=weights_all[i, s].copy()))
+    return PixelPaths(pixel=pixel, length=k, mis=mis, beta=float(beta), pairs=pairs, paths=out,
+                      found=found, choose=choose)
+
+
+# ---------------------------------------------------------------------------------
+# the state
+
+
+@dataclass
+class PassRecord:
+    spp: int
+    seed: int
+    seconds: float
+
+
+@dataclass
+class _Accumulator:
+    """Sample-count-weighted sums of the passes' means and squared standard errors."""
+
+    n: int = 0
+    sums: dict = field(default_factory=dict)
+    samples: np.ndarray | None = None
+    seconds: float = 0.0
+    first: TechniqueImages | None = None
+
+    KEYS = ("unweighted", "weighted", "image")
+
+    def add(self, r: TechniqueImages):
+        n = r.spp
+        for key in self.KEYS:
+            m, e = getattr(r, key), getattr(r, key + "_stderr")
+            if key not in self.sums:
+                self.sums[key] = [n * m, (n * e) ** 2]
+            else:
+                self.sums[key][0] = self.sums[key][0] + n * m
+                self.sums[key][1] = self.sums[key][1] + (n * e) ** 2
+        self.samples = r.samples.copy() if self.samples is None else self.samples + r.samples
+        self.n += n
+        self.seconds += r.seconds
+        if self.first is None:
+            self.first = r
+
+    def result(self, seed: int, passes: int) -> TechniqueImages:
+        f, N = self.first, self.n
+        est = {key: (s / N, np.sqrt(q) / N) for key, (s, q) in self.sums.items()}
+        return TechniqueImages(
+            scene=f.scene, length=f.length, spp=N, seed=seed, s=f.s, t=f.t,
+            unweighted=est["unweighted"][0], unweighted_stderr=est["unweighted"][1],
+            weighted=est["weighted"][0], weighted_stderr=est["weighted"][1],
+            image=est["image"][0], image_stderr=est["image"][1], can_sample=f.can_sample,
+            samples=self.samples, mis=f.mis, beta=f.beta, seconds=self.seconds,
+            extra=dict(passes=passes))
+
+
+class InspectorState:
+    """Everything the inspector shows, and every change the user can make.
+
+    ``technique`` is None (every technique) or the s of one technique; ``spp`` the
+    sample count the progressive render refines to; ``first_spp`` that of its first
+    pass (default: 256 pixel samples in all, at least 1 per pixel).
+    """
+
+    def __init__(self, scene: Scene, length: int = 3, technique: int | None = None,
+                 mis: str = "balance", spp: int = 1024, seed: int = 0, beta: float = 2.0,
+                 first_spp: int | None = None, pixel: int | None = None,
+                 paths_per_technique: int = 3, max_pairs: int = 16384):
+        _heuristic(mis, beta)
+        self.base_scene = scene
+        self.lights, self._light_shapes = _light_specs(scene)
+        self.seed = int(seed)
+        self.beta = float(beta)
+        self.mis = mis
+        self.paths_per_technique = int(paths_per_technique)
+        self.max_pairs = int(max_pairs)
+        self._first_spp = first_spp
+        self.scene = scene
+        self.sd = None
+        self.revision = 0          # bumped whenever the images are reset
+        self.scene_revision = 0    # bumped whenever the scene (a light) changes
+        self._rebuild_scene(initial=True)
+        P = self.sd.cam_pixels
+        self.length = self._check_length(length)
+        self.spp = self._check_spp(spp)
+        self.technique = self._check_technique(technique)
+        self.pixel = P // 2 if pixel is None else self._check_pixel(pixel)
+        self._path_index: int | None = None      # None: the default path (see path_index)
+        self._pixel_paths: PixelPaths | None = None
+        self.first_render_seconds: float | None = None   # pass 0 of the latest reset
+        self.passes: list[PassRecord] = []
+        self._reset()
+
+    # --- checks -----------------------------------------------------------------------
+
+    @property
+    def n_pixels(self) -> int:
+        return int(self.sd.cam_pixels)
+
+    @property
+    def first_spp(self) -> int:
+        if self._first_spp is not None:
+            return int(self._first_spp)
+        return max(1, 256 // self.n_pixels)
+
+    def _check_length(self, k):
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or not 1 <= k <= 64:
+            raise SceneError("length", f"path length must be a whole number in 1 … 64, got {k!r}")
+        return int(k)
+
+    def _check_spp(self, n):
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise SceneError("spp", f"samples per pixel must be a whole number ≥ 1, got {n!r}")
+        return int(n)
+
+    def _check_technique(self, s):
+        if s is None:
+            return None
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or not 0 <= s <= self.length + 1:
+            raise SceneError("technique", f"technique s must be None or a whole number in "
+                             f"0 … {self.length + 1} (length {self.length}), got {s!r}")
+        return int(s)
+
+    def _check_pixel(self, j):
+        P = self.n_pixels
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < P:
+            raise SceneError("pixel", f"pixel must be a whole number in 0 … {P - 1}, got {j!r}")
+        return int(j)
+
+    def _check_light(self, i):
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < len(self.lights):
+            n = len(self.lights)
+            known = f"0 … {n - 1}" if n else "none: this scene has no movable light"
+            raise SceneError("light", f"no light {i!r} (lights: {known})")
+        return int(i)
+
+    # --- changes ------------------------------------------------------------------------
+
+    def _rebuild_scene(self, initial: bool = False):
+        self.scene = self.base_scene if initial else _build_scene(
+            self.base_scene, self.lights, self._light_shapes)
+        self.sd = compile_scene(self.scene)
+        self.scene_revision += 1
+
+    def _reset(self):
+        """Drop the accumulated passes and the pixel paths: the image changed."""
+        self._acc = _Accumulator()
+        self.passes = []
+        self._schedule = self._continue_schedule(self.spp)
+        self._pixel_paths = None
+        self.revision += 1
+
+    def set_length(self, k: int):
+        k = self._check_length(k)
+        if k != self.length:
+            self.length = k
+            if self.technique is not None and self.technique > k + 1:
+                self.technique = None
+            self._path_index = None
+            self._reset()
+
+    def set_technique(self, s: int | None):
+        self.technique = self._check_technique(s)
+        self._path_index = None
+
+    def set_mis(self, name: str):
+        _heuristic(name, self.beta)
+        if name != self.mis:
+            self.mis = name
+            self._reset()
+
+    def set_spp(self, n: int):
+        """Refine to n samples per pixel: more continues the render, fewer starts it again."""
+        n = self._check_spp(n)
+        if n == self.spp:
+            return
+        self.spp = n
+        if n < self.rendered_spp:
+            self._reset()
+        else:
+            self._schedule = self._continue_schedule(n)
+
+    def _continue_schedule(self, n):
+        return pass_sizes(n, self.first_spp, self.n_pixels, [p.spp for p in self.passes])
+
+    def select_pixel(self, j: int) -> PixelPaths:
+        j = self._check_pixel(j)
+        if j != self.pixel:
+            self.pixel = j
+            self._pixel_paths = None
+            self._path_index = None
+        return self.pixel_paths
+
+    def select_path(self, i: int):
+        """Make the i-th of :meth:`visible_paths` the selected one (wraps around)."""
+        n = len(self.visible_paths())
+        self._path_index = int(i) % n if n else 0
+
+    @property
+    def path_index(self) -> int:
+        """Index of the selected path in :meth:`visible_paths`.
+
+        Until one is chosen: the first path of the chosen technique, or, showing every
+        technique, the path of the technique that carries the largest share of the
+        pixel's combined value (its MIS-weighted estimate), the one a student asks about.
+        """
+        if self._path_index is not None:
+            return self._path_index
+        paths = self.visible_paths()
+        if self.technique is not None or not paths:
+            return 0
+        weighted = self.images().weighted[:, self.pixel]
+        return int(np.argmax([weighted[p.s] for p in paths]))
+
+    def move_light(self, index: int, position) -> None:
+        """Put light ``index``'s centre at ``position`` and start the render again."""
+        index = self._check_light(index)
+        x, y = (float(v) for v in position)
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise SceneError("light", f"a light position must be finite, got {position!r}")
+        self.lights[index] = replace(self.lights[index], centre=(x, y))
+        self._rebuild_scene()
+        self._reset()
+
+    def set_light_size(self, index: int, length: float) -> None:
+        """Scale light ``index`` about its centre to total length ``length``, keeping its power.
+
+        0 makes it a point light; a point light given a length becomes a horizontal,
+        two-sided segment light.
+        """
+        index = self._check_light(index)
+        length = float(length)
+        if not (math.isfinite(length) and length >= 0):
+            raise SceneError("light", f"a light's size must be a finite length ≥ 0, got {length!r}")
+        if length < 1e-6 * self.sd.scene_size:
+            length = 0.0
+        self.lights[index] = replace(self.lights[index], size=length)
+        self._rebuild_scene()
+        self._reset()
+
+    # --- rendering --------------------------------------------------------------------
+
+    @property
+    def rendered_spp(self) -> int:
+        return sum(p.spp for p in self.passes)
+
+    @property
+    def done(self) -> bool:
+        return self.rendered_spp >= self.spp
+
+    def step(self) -> bool:
+        """Render the next pass (if any is left).  Returns whether more passes remain."""
+        i = len(self.passes)
+        if i >= len(self._schedule):
+            return False
+        n, seed = self._schedule[i], pass_seed(self.seed, i)
+        start = time.perf_counter()
+        r = render_techniques(self.scene, self.length, n, seed, self.mis, self.beta,
+                              compiled=self.sd)
+        seconds = time.perf_counter() - start
+        self._acc.add(r)
+        self.passes.append(PassRecord(spp=n, seed=seed, seconds=seconds))
+        if i == 0:
+            self.first_render_seconds = seconds
+        return len(self.passes) < len(self._schedule)
+
+    def refinement(self):
+        """A generator: renders pass after pass, yielding the combined images after each."""
+        while not self.done:
+            self.step()
+            yield self.images()
+
+    def refine(self, max_seconds: float | None = None) -> TechniqueImages:
+        """Render passes until done (or for about ``max_seconds``); the combined images."""
+        start = time.perf_counter()
+        while self.step():
+            if max_seconds is not None and time.perf_counter() - start > max_seconds:
+                break
+        return self.images()
+
+    def images(self) -> TechniqueImages:
+        """The current images, all passes combined (renders the first pass if none yet)."""
+        if not self.passes:
+            self.step()
+        return self._acc.result(self.seed, len(self.passes))
+
+    # --- paths --------------------------------------------------------------------------
+
+    @property
+    def pixel_paths(self) -> PixelPaths:
+        if self._pixel_paths is None:
+            from ..render import can_sample
+            self._pixel_paths = compute_pixel_paths(
+                self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
+                self.paths_per_technique, max_pairs=self.max_pairs,
+                can_sample=can_sample(self.scene, self.length))
+        return self._pixel_paths
+
+    def visible_paths(self) -> list[SamplePath]:
+        """The paths to draw: those of the chosen technique, or the first of each."""
+        pp = self.pixel_paths
+        if self.technique is not None:
+            return list(pp.paths[self.technique])
+        return [ps[0] for s, ps in sorted(pp.paths.items()) if ps]
+
+    @property
+    def selected_path(self) -> SamplePath | None:
+        paths = self.visible_paths()
+        if not paths:
+            return None
+        return paths[self.path_index % len(paths)]
+
+    def suggest_pixel(self, candidates: int = 5) -> int:
+        """A pixel worth inspecting: among a few evenly spread, lit pixels, the one where the
+        most techniques that can sample the scene found a path (ties: the brightest)."""
+        from ..render import can_sample
+        im = self.images()
+        P, able = self.n_pixels, can_sample(self.scene, self.length)
+        order = np.argsort(-im.image, kind="stable")
+        lit = order[:max(1, P // 2)]
+        picks = sorted({int(lit[int(q)]) for q in np.linspace(0, len(lit) - 1, candidates)})
+        best, best_key = self.pixel, None
+        for j in picks:
+            pp = compute_pixel_paths(self.sd, self.length, j, self.seed, self.mis, self.beta,
+                                     1, max_pairs=min(self.max_pairs, 4096), can_sample=able,
+                                     choose="first")
+            found = sum(1 for s in range(self.length + 2) if able[s] and pp.paths[s])
+            key = (found, im.image[j])
+            if best_key is None or key > best_key:
+                best, best_key = j, key
+        return best
+
+    def light_at(self, xy, tolerance: float) -> int | None:
+        """The light nearest to ``xy`` within ``tolerance`` (world units), or None."""
+        best, which = tolerance, None
+        p = np.asarray(xy, float)
+        for i, spec in enumerate(self.lights):
+            pts = spec.points()
+            if len(pts) == 1:
+                d = float(np.hypot(*(pts[0] - p)))
+            else:
+                q = np.vstack([pts, pts[:1]]) if spec.closed else pts
+                d = min(_seg_dist(p, a, b) for a, b in zip(q[:-1], q[1:]))
+            if d <= best:
+                best, which = d, i
+        return which
+
+
+def _seg_dist(p, a, b) -> float:
+    ab = b - a
+    u = np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-300), 0.0, 1.0)
+    return float(np.hypot(*(a + u * ab - p)))

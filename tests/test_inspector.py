@@ -1,0 +1,302 @@
+"""The inspector, headless: drive it with synthesized events and check what it draws.
+
+Every interaction goes through the figure's own callbacks (synthesized MouseEvent /
+KeyEvent objects, widgets' set_val / set_active), as a user's would.  Timing is
+recorded, never asserted beyond loose sanity: speed targets belong in benchmarks.
+"""
+
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from flatland import Camera, Material, PointLight, Scene, Shape, load_scene, render_techniques  # noqa: E402
+from flatland.inspector import InspectorState  # noqa: E402
+from flatland.inspector.state import pass_seed, pass_sizes  # noqa: E402
+from flatland.inspector.view import Inspector, screenshot  # noqa: E402
+from flatland.kernels.scenedata import POINT_LIGHT, SEGMENT_LIGHT  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TIMINGS = {}
+
+
+def small(name, pixels=48):
+    return load_scene(name).with_camera(pixels=pixels)
+
+
+@pytest.fixture
+def inspector():
+    made = []
+
+    def make(scene="cornell", **kw):
+        kw.setdefault("spp", 16)
+        kw.setdefault("length", 2)
+        ins = Inspector(small(scene) if isinstance(scene, str) else scene, live=False, **kw)
+        made.append(ins)
+        return ins
+
+    yield make
+    for ins in made:
+        ins.close()
+
+
+def strip_data(ins, kind, s=None):
+    return np.asarray(ins.view.strip_images[(kind, s)].get_array()).ravel().copy()
+
+
+def light_powers(sd):
+    """Power of every compiled light: 2π I, or 2 Le length × sides."""
+    out = []
+    for i, kind in enumerate(sd.light_type):
+        if kind == POINT_LIGHT:
+            out.append(2 * math.pi * sd.light_value[i])
+        else:
+            seg = sd.light_seg[i]
+            m = sd.seg_mat[seg]
+            sides = sd.mat_emit_front[m] + sd.mat_emit_back[m]
+            out.append(2 * sd.light_value[i] * sd.seg_len[seg] * sides)
+    return np.array(out)
+
+
+# --- the state on its own -------------------------------------------------------------------
+
+
+def test_first_pass_is_a_plain_render_and_passes_combine_by_sample_count():
+    scene = small("cornell", 32)
+    st = InspectorState(scene, length=2, spp=12, seed=3, first_spp=2)
+    assert pass_sizes(12, 2, 32) == [2, 2, 4, 4]
+    st.step()
+    r0 = render_techniques(scene, 2, 2, 3)
+    assert np.array_equal(st.images().image, r0.image)
+    st.refine()
+    assert st.done and st.rendered_spp == 12 and [p.spp for p in st.passes] == [2, 2, 4, 4]
+    parts = [render_techniques(scene, 2, n, pass_seed(3, i)) for i, n in enumerate([2, 2, 4, 4])]
+    im = st.images()
+    want = sum(p.spp * p.unweighted for p in parts) / 12
+    want_err = np.sqrt(sum((p.spp * p.unweighted_stderr) ** 2 for p in parts)) / 12
+    assert np.allclose(im.unweighted, want, rtol=1e-12, atol=0)
+    assert np.allclose(im.unweighted_stderr, want_err, rtol=1e-12, atol=0)
+    assert np.array_equal(im.samples, sum(p.samples for p in parts))
+    # deterministic from the seed; more spp continues, fewer starts again
+    again = InspectorState(scene, length=2, spp=12, seed=3, first_spp=2)
+    again.refine()
+    assert np.array_equal(again.images().image, im.image)
+    st.set_spp(24)
+    assert st.rendered_spp == 12 and not st.done
+    st.refine()
+    assert st.rendered_spp == 24
+    st.set_spp(4)
+    assert st.rendered_spp == 0
+
+
+def test_pixel_paths_pdfs_and_weights():
+    st = InspectorState(small("thin_lens", 32), length=3, spp=4)
+    pp = st.select_pixel(16)
+    S = 5
+    assert sorted(pp.paths) == list(range(S))
+    assert any(pp.paths[s] for s in range(S))
+    for p in pp.all():
+        assert p.positions.shape == (4, 2) and len(p.pdfs) == S
+        assert p.s == 0 or p.t == 0 or len(p.connection) == 2
+        assert np.isclose(p.weights.sum(), 1.0)
+        assert np.allclose(p.weights, p.fast_weights, rtol=1e-6, atol=1e-9)
+        assert p.pdfs[p.s] > 0 and p.value > 0
+        assert p.t >= 2 or p.splat_pixel == 16
+
+
+# --- the figure, driven by events -----------------------------------------------------------
+
+
+def test_length_changes_the_strips(inspector):
+    ins = inspector("cornell", length=2)
+    v = ins.view
+
+    def technique_rows():
+        return [r["s"] for r in v.strip_rows if r["kind"] == "unweighted"]
+
+    assert technique_rows() == [0, 1, 2, 3]
+    before = strip_data(ins, "image")
+    ins.set_length(4)                       # the slider, through its callback
+    assert ins.state.length == 4
+    assert technique_rows() == list(range(6))          # k + 2 techniques
+    assert len(ins.tech_radio.labels) == 4 + 3         # all, s = 0 … 5
+    after = strip_data(ins, "image")
+    assert not np.allclose(before, after)
+    im = ins.state.images()
+    assert np.allclose(after, im.image / v.white)
+    for s in range(6):
+        if im.can_sample[s]:
+            assert np.allclose(strip_data(ins, "unweighted", s), im.unweighted[s] / v.white)
+            assert np.allclose(strip_data(ins, "weight", s), im.weights[s])
+        else:
+            assert ("unweighted", s) not in v.strip_images
+
+
+def test_technique_and_pixel_click_draw_the_paths_and_numbers(inspector):
+    ins = inspector("cornell", length=3)
+    ins.set_technique(2)
+    assert ins.state.technique == 2
+    ins.click_pixel(30)
+    st = ins.state
+    assert st.pixel == 30 and st.technique == 2
+    paths = st.visible_paths()
+    assert paths and all(p.s == 2 for p in paths)
+    assert [a["path"] for a in ins.view.path_artists] == paths
+    for a in ins.view.path_artists:
+        p = a["path"]
+        drawn = np.column_stack([np.concatenate([a["light"].get_xdata(), a["camera"].get_xdata()]),
+                                 np.concatenate([a["light"].get_ydata(), a["camera"].get_ydata()])])
+        assert np.allclose(drawn, p.positions)
+        assert np.allclose(np.asarray(a["light"].get_xydata()), p.positions[:2])
+        assert np.allclose(np.asarray(a["connection"].get_xydata()), p.positions[1:3])
+    assert sum(a["selected"] for a in ins.view.path_artists) == 1
+    # the numbers: p_s' for every technique, weights summing to one
+    rows = ins.view.table_rows
+    p = st.selected_path
+    assert [r["s"] for r in rows] == list(range(5))
+    for r in rows:
+        if p.can_sample[r["s"]]:
+            assert r["pdf"] == f"{p.pdfs[r['s']]:.3e}"
+    assert abs(sum(float(r["weight"]) for r in rows) - 1) < 5 * 5e-4
+    assert np.isclose(p.weights.sum(), 1.0)
+    assert "p_s(x̄)" in " ".join(t.get_text() for t in ins.view.path_ax.texts)
+    # clicking a technique's strip selects that technique too
+    ins.click_pixel(31, technique=1)
+    assert st.pixel == 31 and st.technique == 1
+    assert ins.tech_radio.value_selected == "s=1 t=3"
+    assert all(a["path"].s == 1 for a in ins.view.path_artists)
+    # keys: next path, pixel to the right
+    n = len(st.visible_paths())
+    ins.press_key("n")
+    assert st.path_index == (1 % n if n else 0)
+    assert sum(a["selected"] for a in ins.view.path_artists) == (1 if n else 0)
+    assert ins.view.path_artists[st.path_index]["selected"]
+    ins.press_key("]")
+    assert st.pixel == 32
+
+
+def test_dragging_the_light_moves_it_and_rerenders(inspector):
+    ins = inspector("cornell", length=2)
+    st = ins.state
+    art = ins.view.light_artists[0]
+    old_xy = np.asarray(art.get_xydata()).copy()
+    old_image = strip_data(ins, "image")
+    c0 = np.asarray(st.lights[0].centre)
+    to = c0 + np.array([-0.4, -0.3])
+    start = time.perf_counter()
+    ins.drag_light(0, to, steps=3)
+    TIMINGS["drag (3 motions + release)"] = time.perf_counter() - start
+    assert np.allclose(st.lights[0].centre, to)
+    new_xy = np.asarray(ins.view.light_artists[0].get_xydata())
+    assert np.allclose(new_xy, old_xy + (to - c0))
+    lights = [i for i, kind in enumerate(st.sd.light_type) if kind == SEGMENT_LIGHT]
+    assert np.allclose(st.sd.light_pos[lights[0]], to)
+    assert not np.allclose(strip_data(ins, "image"), old_image)
+    assert len(ins.drag_render_seconds) == 4
+    TIMINGS["first re-render during drag"] = max(ins.drag_render_seconds)
+    assert all(0 < t < 30 for t in ins.drag_render_seconds)      # sanity, not a speed test
+    # the timer's callback refines, pass by pass, to the sample count
+    ins.live = True
+    ins._kick()
+    err0 = st.images().image_stderr.mean()
+    while not st.done:
+        ins._on_timer()
+    ins._on_timer()                                 # done: stops the timer
+    assert st.rendered_spp == st.spp == 16
+    assert st.images().image_stderr.mean() < err0
+        # a press away from every light drags nothing
+    ins._event("button_press_event", ins.view.scene_ax, (0.9, -0.9), button=1)
+    ins._event("motion_notify_event", ins.view.scene_ax, (0.5, -0.5), button=1)
+    ins._event("button_release_event", ins.view.scene_ax, (0.5, -0.5), button=1)
+    assert np.allclose(st.lights[0].centre, to)
+
+
+def test_light_size_keeps_power_and_point_lights_grow(inspector):
+    ins = inspector("cornell", length=2)
+    st = ins.state
+    power = light_powers(st.sd).sum()
+    size = st.lights[0].size
+    ins.scroll_light(0, 2)
+    assert np.isclose(st.lights[0].size, size * 1.25 ** 2)
+    assert np.isclose(light_powers(st.sd).sum(), power)
+    ins.set_light_size(0.0)                      # the slider's lowest value: a point light
+    assert st.lights[0].kind == "point" and st.sd.light_type[0] == POINT_LIGHT
+    assert np.isclose(light_powers(st.sd).sum(), power)
+    assert len(ins.view.light_artists[0].get_xdata()) == 1
+    # a scene with a point light: scrolling up makes it a segment light of equal power
+    scene = Scene(camera=Camera(position=(0, -0.8), look_at=(0, 0), fov=60, pixels=32),
+                  materials={"wall": Material("wall", albedo=0.6)},
+                  shapes=[Shape(points=[(-1, -1), (1, -1), (1, 1), (-1, 1)], materials="wall",
+                                closed=True)],
+                  lights=[PointLight(position=(0.2, 0.5), intensity=2.0)], name="box")
+    ins2 = inspector(scene, length=2)
+    st2 = ins2.state
+    assert st2.lights[0].kind == "point"
+    ins2.scroll_light(0, 1)
+    assert st2.lights[0].kind == "segment" and st2.sd.light_type[0] == SEGMENT_LIGHT
+    assert np.isclose(light_powers(st2.sd).sum(), 2 * math.pi * 2.0)
+    assert np.allclose(st2.lights[0].centre, (0.2, 0.5))
+
+
+def test_mis_heuristic_changes_the_weights(inspector):
+    ins = inspector("cornell", length=3)
+    ins.set_technique(2)
+    ins.click_pixel(20)
+    st = ins.state
+    balance = [p.weights.copy() for p in st.visible_paths()]
+    weight_strip = strip_data(ins, "weight", 2)
+    ins.set_mis("power")                        # the radio button, through its callback
+    assert st.mis == "power"
+    power = [p.weights.copy() for p in st.visible_paths()]
+    assert balance and len(balance) == len(power)
+    assert any(not np.allclose(a, b) for a, b in zip(balance, power))
+    for p in st.visible_paths():
+        assert np.isclose(p.weights.sum(), 1.0)
+        assert np.allclose(p.weights, p.fast_weights, rtol=1e-6, atol=1e-9)
+    rows = ins.view.table_rows
+    assert abs(sum(float(r["weight"]) for r in rows) - 1) < 5 * 5e-4
+    assert not np.allclose(strip_data(ins, "weight", 2), weight_strip)
+    assert "power heuristic" in " ".join(t.get_text() for t in ins.view.path_ax.texts)
+
+
+def test_screenshot_is_a_nonblank_png(tmp_path):
+    out = tmp_path / "inspector.png"
+    ins = screenshot(small("glossy_plates", 64), out, length=2, spp=8, technique=1)
+    ins.close()
+    img = np.asarray(Image.open(out).convert("RGB"))
+    assert img.shape == (1080, 1920, 3)
+    assert img.std() > 20
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200
+
+
+def test_cli_screenshot(tmp_path):
+    out = tmp_path / "f.png"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+           "MPLBACKEND": "Agg"}
+    r = subprocess.run([sys.executable, "-m", "flatland.cli", "inspect", "furnace", "--length", "2",
+                        "--spp", "8", "--pixel", "10", "--screenshot", str(out)],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "pixel 10" in r.stdout
+    assert Image.open(out).size == (1920, 1080)
+
+
+def test_cli_rejects_a_screenshot_that_is_not_png(tmp_path, capsys):
+    from flatland.cli import main
+    assert main(["inspect", "furnace", "--screenshot", str(tmp_path / "f.jpg")]) == 2
+    assert "--screenshot" in capsys.readouterr().err
+
+
+def teardown_module(module):
+    if TIMINGS:
+        print("\ninspector timings: " + ", ".join(f"{k} {v:.3f} s" for k, v in TIMINGS.items()))
