@@ -4,7 +4,9 @@ The quadrature reference (flatland.reference.quadrature) is what the Monte Carlo
 renderers are compared with, so it is itself checked here against results derived by
 hand: the point-light floor (closed-form antiderivative), a segment light's pixel
 coverage, the penumbra of a segment light behind an occluder, the analytic furnace
-(in a convex and a non-convex room), the scaling law, and its own error estimate.
+(in a convex and a non-convex room), the scaling law, its own error estimate, and a
+lamp close to a long wall (multi-scale: k = 3 against an independent nested integral,
+across scales and against bidirectional path tracing).
 """
 
 from dataclasses import replace
@@ -13,10 +15,11 @@ import numpy as np
 import pytest
 
 from flatland.errors import SceneError
-from flatland.reference import scenes
+from flatland.reference import quadrature, scenes
 from flatland.reference.furnace import furnace_value
 from flatland.reference.quadrature import (MAX_LENGTH, quadrature_image,
                                            quadrature_image_with_error)
+from flatland.render import render_bpt
 from flatland.scene import Camera, Material, PointLight, Scene, Shape
 
 
@@ -434,3 +437,182 @@ def test_point_light_behind_the_camera():
                   lights=[PointLight((0, -0.5))])
     assert np.all(quadrature_image(scene, 1) == 0)
     assert quadrature_image(scene, 2).min() > 0
+
+
+# ------------------------------ (vi) a lamp close to a long wall: multi-scale, k = 3
+#
+# A floor (1,0)→(0,0) and a wall (0,0)→(0,1) (ρ = 0.7, fronts into the quadrant); a
+# black lamp (d,4d)–(3d,4d), Le = 1 on both sides; the camera at (3d, 2d) looking at the
+# corner.  R_1 varies on the scale d next to a wall of length 1: the R_1 table used to
+# interpolate it on pieces like [0.75, 1 − 3d] (24 Chebyshev points, none of them
+# within ~10 d of the lamp) and got k = 3 wrong by 22 % at d = 1e-5 while claiming 1e-4.
+#
+# Independent reference, in units of d (walls of length L = 1/d).  Nothing but the lamp
+# occludes, and the lamp is always wholly visible from the floor and the wall, so R_1 is
+# ρ/2 times the projected angle it subtends: on the wall (0, t), normal (1, 0),
+#     R_1 = ρ/2 |h/√(9 + h²) − h/√(1 + h²)|,   h = 4 − t,
+# and on the floor (s, 0), normal (0, 1),
+#     R_1 = ρ/2 |(3 − s)/√((3 − s)² + 16) − (1 − s)/√((1 − s)² + 16)|.
+# Floor (s, 0) and wall (0, t) see each other with G = s t / (s² + t²)^{3/2} unless the
+# lamp is in between: 1 < s (1 − 4/t) < 3 (the chord meets y = 4 at x = s (1 − 4/t)).
+# So R_2 at a floor point is ρ/2 ∫_0^L V G R_1,wall dt and at a wall point ρ/2 ∫ V G
+# R_1,floor ds; the flat floor and wall see no other reflector.  Every integral is
+# composite Gauss–Legendre, cut at the blocked interval's ends and the kink t = 4, graded
+# toward the corner (x at distance a: pieces a 2^j) and uniform (0.5) where R_1 varies.
+
+RHO_CORNER = 0.7
+
+
+def near_corner(d, pixels=8):
+    return Scene(camera=Camera(position=(3 * d, 2 * d), look_at=(0.0, 0.0), fov=90.0,
+                               pixels=pixels),
+                 materials={"w": Material("w", albedo=RHO_CORNER),
+                            "lamp": Material("lamp", albedo=0.0, emission=1.0)},
+                 shapes=[Shape([(1.0, 0.0), (0.0, 0.0), (0.0, 1.0)], "w"),
+                         Shape([(1 * d, 4 * d), (3 * d, 4 * d)], "lamp")],
+                 name=f"near corner d={d}")
+
+
+def composite_gl(edges, n):
+    """Nodes and weights of n-point Gauss–Legendre on every piece of edges [..., M]."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    lo, h = edges[..., :-1], np.diff(edges, axis=-1)
+    shape = edges.shape[:-1] + (-1,)
+    return ((lo[..., None] + 0.5 * h[..., None] * (x + 1)).reshape(shape),
+            (0.5 * h[..., None] * w).reshape(shape))
+
+
+def brute_near_corner_k3(L, n):
+    """The k = 3 image of near_corner(1/L) by the nested integral above (no table)."""
+    rho = RHO_CORNER
+    cam = near_corner(1.0 / L).scaled(L).camera          # in units of d: at (3, 2)
+    c, dr, rt = np.asarray(cam.position), cam.direction, cam.right
+
+    def r1_wall(t):
+        h = 4.0 - t
+        return 0.5 * rho * np.abs(h / np.hypot(3.0, h) - h / np.hypot(1.0, h))
+
+    def r1_floor(s):
+        return 0.5 * rho * np.abs((3 - s) / np.hypot(3 - s, 4.0) - (1 - s) / np.hypot(1 - s, 4.0))
+
+    fixed = np.concatenate([np.linspace(0, 16, 33), 16 * 2.0 ** np.arange(1, 60)])
+    fixed = fixed[fixed < L]
+
+    def blocked(s, t):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xm = s * (1 - 4 / t)
+        return (t > 4) & (xm > 1) & (xm < 3)
+
+    def r2(a, on_floor):
+        """R_2 at distance a from the corner, on the floor or on the wall."""
+        if len(a) == 0:
+            return np.zeros(0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if on_floor:     # blocked wall t ∈ (4a/(a−1), 4a/(a−3))
+                b0 = np.where(a > 1, 4 * a / (a - 1), L)
+                b1 = np.where(a > 3, 4 * a / (a - 3), L)
+            else:            # blocked floor s ∈ (a/(a−4), 3a/(a−4))
+                b0 = np.where(a > 4, a / (a - 4), L)
+                b1 = np.where(a > 4, 3 * a / (a - 4), L)
+        n_x = len(a)
+        brk = np.concatenate([np.broadcast_to(fixed, (n_x, len(fixed))),
+                              a[:, None] * 2.0 ** np.arange(-40, 60),
+                              np.stack([b0, b1, np.full(n_x, float(L))], 1)], 1)
+        brk = np.sort(np.clip(brk, 0.0, L), axis=1)
+        y, w = composite_gl(brk, n)
+        mid = 0.5 * (brk[:, :-1] + brk[:, 1:])
+        A = a[:, None]
+        vis = ~(blocked(A, mid) if on_floor else blocked(mid, A))
+        vis = np.repeat(vis, n, axis=1)
+        G = A * y / (A ** 2 + y ** 2) ** 1.5
+        return 0.5 * rho * (w * vis * G * (r1_wall(y) if on_floor else r1_floor(y))).sum(1)
+
+    def radiance(u):
+        dd = dr[None] + u[:, None] * rt[None]
+        with np.errstate(divide="ignore"):
+            t_wall, t_floor = -c[0] / dd[:, 0], -c[1] / dd[:, 1]
+        t_wall = np.where(t_wall > 0, t_wall, np.inf)
+        t_floor = np.where(t_floor > 0, t_floor, np.inf)
+        f = t_floor < t_wall
+        out = np.zeros(len(u))
+        out[f] = r2(c[0] + t_floor[f] * dd[f, 0], True)
+        out[~f] = r2(c[1] + t_wall[~f] * dd[~f, 1], False)
+        return out
+
+    P, du, th = cam.pixels, cam.pixel_width, cam.tan_half
+    image = np.zeros(P)
+    for j in range(P):
+        u0, u1 = -th + j * du, -th + (j + 1) * du
+        edges = [np.linspace(u0, u1, 5)]
+        for end, other in ((u0, u1), (u1, u0)):       # the corner is seen at u = 0
+            if abs(end) < 1e-12:
+                edges.append(other * 2.0 ** -np.arange(1, 40))
+        u, w = composite_gl(np.unique(np.concatenate(edges)), n)
+        image[j] = (w * radiance(u)).sum() / du
+    return image
+
+
+@pytest.mark.parametrize("d", [1e-3, 1e-5, 1e-6])
+def test_near_corner_k3_against_brute_force(d):
+    exact = brute_near_corner_k3(1.0 / d, 20)
+    # the reference itself has converged
+    np.testing.assert_allclose(brute_near_corner_k3(1.0 / d, 12), exact, rtol=1e-9)
+    assert exact.min() > 0
+    img, err = quadrature_image_with_error(near_corner(d), 3)
+    np.testing.assert_allclose(img, exact, rtol=1e-6)
+    # the error estimate is honest, and not vacuous
+    assert np.all(np.abs(img - exact) <= err)
+    assert err.max() < 1e-5 * img.max()
+
+
+def test_near_corner_k3_independent_of_the_scale():
+    """The same scene scaled gives the same image (segment lights), and the walls'
+    length, 1e3 … 1e6 lamp distances, makes no visible difference (beyond 1e3 d the
+    walls get < 1e-9 of the light: 1e-11 between L = 1e3 and 1e5 by the nested
+    integral).  The old table gave 0.0331, 0.0262, 0.0260 for d = 1e-3, 1e-5, 1e-6."""
+    base = near_corner(1e-5)
+    img = quadrature_image(base, 3)
+    for factor in (1e5, 1e-3, 7.3):
+        np.testing.assert_allclose(quadrature_image(base.scaled(factor), 3), img, rtol=1e-10)
+    results = [quadrature_image_with_error(near_corner(d), 3) for d in (1e-3, 1e-5, 1e-6)]
+    for a, ea in results:
+        for b, eb in results:
+            assert np.all(np.abs(a - b) <= ea + eb + 1e-9 * img.max())
+
+
+def test_near_corner_k3_against_bidirectional_path_tracing():
+    d = 1e-5
+    q, qerr = quadrature_image_with_error(near_corner(d), 3)
+    r = render_bpt(near_corner(d), 3, 3, spp=4096, seed=5).lengths[0]
+    sigma = np.hypot(r.image_stderr, qerr)
+    assert np.all(np.abs(r.image - q) <= 4 * sigma)
+    P = len(q)
+    assert abs(r.image.mean() - q.mean()) <= 4 * np.sqrt((sigma ** 2).sum()) / P
+
+
+def test_near_corner_direct_table_near_the_lamp():
+    """R_1 from the table against R_1 evaluated directly, on the floor 2d … 1000d from
+    the lamp's end (the old table: 6.4e-4 for 0.091 at 5d)."""
+    d = 1e-5
+    geo = quadrature._Geometry(near_corner(d), 4)
+    table = quadrature._DirectTable(geo, 12)
+    floor = 0                                  # (1, 0) → (0, 0): t = 1 at the corner
+    t = 1 - np.array([2, 5, 10, 30, 100, 1000]) * d
+    X = geo.a[floor] + t[:, None] * geo.e[floor]
+    for side in (1.0, -1.0):
+        s = np.full(len(t), side)
+        exact = quadrature._direct(geo, X, np.full(len(t), floor), s, 24)
+        np.testing.assert_allclose(table.evaluator(floor)(t, s), exact, rtol=1e-9, atol=1e-15)
+    assert table.residual < 1e-10
+
+
+def test_direct_table_check_repairs_a_missing_grading(monkeypatch):
+    """The safety net: without the geometric grading, the check between Chebyshev nodes
+    bisects the table's pieces until R_1 is resolved (d = 1e-3: the lamp's scale is
+    within reach of the checks) and the result stays within its claimed error."""
+    monkeypatch.setattr(quadrature, "_refine", lambda edges, feats, ratio=1.0: edges)
+    d = 1e-3
+    img, err = quadrature_image_with_error(near_corner(d), 3)
+    exact = brute_near_corner_k3(1.0 / d, 16)
+    assert np.all(np.abs(img - exact) <= err)
+    np.testing.assert_allclose(img, exact, rtol=1e-6)

@@ -50,7 +50,19 @@ Monte Carlo renderers is used.
   Chebyshev points (2·``nodes`` per piece) and interpolated (barycentric formula).  Its
   pieces are cut where a line through two vertices (point lights included) crosses the
   segment: exactly the places where direct lighting has shadow edges (point lights)
-  or penumbra kinks (segment lights), so each piece is analytic.
+  or penumbra kinks (segment lights), so each piece is analytic.  Analytic is not
+  enough: R_1 is a sum of terms like I h / (s² + h²) (a point light at height h) or
+  sin θ(x, v) (a lamp's or an occluder's end v), whose singularities lie off the real
+  axis at the complex "foot" t_v ± i δ_v of every vertex v at distance δ_v from the
+  segment.  A lamp 1e-5 from a wall of length 1 makes R_1 vary on a scale 1e-5, which
+  24 Chebyshev points on a piece of length 0.25 cannot see.  So the pieces are
+  bisected until none is longer than its distance to such a foot (or to another
+  segment that an end of this one comes close to): a geometric grading of ratio 2
+  toward it, as for the inner integrals.  Each piece is then checked against R_1
+  evaluated directly between its Chebyshev nodes, and bisected further where the
+  interpolant misses (see :class:`_DirectTable`); the miss that remains goes into the
+  error estimate.  The inner integrals over R_1 are cut at the table's pieces, and
+  the camera's at the graded pieces too (R_1 and R_2 vary as fast there).
 * The outer integral over ``u`` is cut at every direction in which the camera sees a
   vertex or one of those breakpoints, directly or through up to ``k − 1`` mirror
   reflections (images of the points in the mirror lines); each piece is split into
@@ -83,15 +95,20 @@ Node counts, cost and accuracy
 Defaults ``nodes=12``, ``panels=4``: per pixel, each smooth piece of the u range gets
 4 panels × 12 nodes; each inner integral gets 12 nodes on every piece between
 breakpoints (typically 10–60 pieces per segment, most of them the geometric grading
-near corners); the R_1 table holds 24 Chebyshev points per piece.  For the scenes of
+near corners); the R_1 table holds 24 Chebyshev points per piece (~2 log₂(ℓ/δ)
+pieces more per lamp or vertex at a distance δ ≪ ℓ from a segment of length ℓ).  For the scenes of
 :mod:`flatland.reference.scenes` (12 pixels, ≤ 3 segments) every image with k ≤ 3
 takes < 0.1 s; a 9-segment room with 16 pixels takes ~3 s at k = 3 (mostly the
 interpolation of R_1).  All rules converge exponentially in ``nodes``: in a non-convex
 furnace room the error is 6e-5 at ``nodes=4``, 6e-8 at 8, 1e-11 at 12 and 1e-15 at 16
 (relative); the test scenes agree with closed forms to 1e-15 … 1e-11 relative.
 :func:`quadrature_image_with_error` returns, with the image, the change when ``nodes``
-is halved (plus a 1e-12 relative floor for rounding): a conservative bound, typically
-1e-12 … 1e-5 relative.
+is halved, plus (k = 3) the R_1 table's remaining interpolation miss and a 1e-12
+relative floor for rounding: a conservative bound, typically 1e-12 … 1e-5 relative.
+Halving ``nodes`` cannot reveal a feature that neither rule resolves (a lamp 1e-6
+from a wall, on a table piece of length 0.25, is missed alike by 12 and by 24
+Chebyshev points, and by any check between them): that is why the pieces are graded
+by geometry, the check being only a safety net.
 """
 
 from __future__ import annotations
@@ -109,6 +126,10 @@ MAX_LENGTH = 3
 _TTOL = 1e-10
 # Upper bound on array elements per vectorised chunk (memory, not accuracy).
 _CHUNK = 1_500_000
+# Bisections of one piece of the R_1 table at most, when its interpolant misses.
+_MAX_SPLITS = 20
+# … of which at most this many in a row that do not halve the miss.
+_STALL = 3
 
 
 def _cross(p, q):
@@ -196,6 +217,12 @@ class _Geometry:
         # cross it (shadow edges, penumbra kinks, where an emitter's line is crossed).
         events = np.unique(np.concatenate([self.vertices, self.light_pos]), axis=0)
         self.breaks = [self._fixed_breaks(t, events, panels) for t in range(self.S)]
+        # Where R_1 varies rapidly: near the foot of an event vertex (a lamp's end, a
+        # point light, an occluder's corner) at a small distance from the segment, and
+        # near an end of the segment that comes close to another segment.  On every
+        # reflecting diffuse segment the fixed pieces are graded toward those places.
+        self.graded = [self._graded_breaks(t, events) if not self.mirror[t] and
+                       self.albedo[t] > 0 else self.breaks[t] for t in range(self.S)]
 
     def _crossing(self, i, j):
         den = _cross(self.e[i], self.e[j])
@@ -223,10 +250,71 @@ class _Geometry:
         t[-1] = 1.0
         return t
 
+    def near_features(self, tau, events):
+        """(t_f, δ_f) [F, 2]: places on segment ``tau`` (parameter t_f) that a vertex or
+        another segment approaches to the distance δ_f (in units of the segment's
+        length, 0 < δ_f).  Direct lighting has complex singularities at t_f ± i δ_f
+        (e.g. E = I h / (s² + h²) under a point light at height h, sin θ(x, v) for a
+        lamp's or a shadow's end v), so a piece of the segment is resolved by a
+        polynomial only if it is no longer than its distance to them.  An end of the
+        segment close to another segment σ adds one: R_1 there is smooth, but R_2 (the
+        kernel 1/‖x − y‖ toward σ) varies on that scale.  Things touching the segment
+        (δ = 0: a shared corner, a crossing) make no singularity off the real axis
+        and are left out."""
+        a, e, ell = self.a[tau], self.e[tau], self.length[tau]
+        tiny = 1e-12 * self.scale
+        # vertices and point lights: their nearest point on τ
+        t = np.clip(_dot(events - a, e) / ell**2, 0.0, 1.0)
+        dist = np.hypot(*(events - (a + t[:, None] * e)).T)
+        feats = [np.stack([t, dist], axis=1)[dist > tiny]]
+        # the ends of τ: their distance to every other segment
+        for t_end in (0.0, 1.0):
+            p = a + t_end * e
+            s = np.clip(_dot(p - self.a, self.e) / self.length**2, 0.0, 1.0)
+            dist = np.hypot(*(p - (self.a + s[:, None] * self.e)).T)
+            ok = (dist > tiny) & (np.arange(self.S) != tau)
+            feats.append(np.stack([np.full(ok.sum(), t_end), dist[ok]], axis=1))
+        f = np.concatenate(feats)
+        f[:, 1] /= ell
+        return f
+
+    def _graded_breaks(self, tau, events):
+        """The fixed breakpoints of ``tau``, with every piece bisected until it is no
+        longer than its distance to each near feature (:meth:`near_features`): a
+        geometric grading (ratio ≈ 2) toward the foot of a lamp or vertex close to the
+        segment, as the inner integrals grade toward the point nearest to x."""
+        return _refine(self.breaks[tau], self.near_features(tau, events))
+
     def reflect_points(self, mirror, p):
         """Mirror images of points ``p`` [..., 2] in the line of segment ``mirror``."""
         n = self.n[mirror]
         return p - 2.0 * _dot(p - self.a[mirror], n)[..., None] * n
+
+
+def _refine(edges, feats, ratio=1.0):
+    """Bisect the pieces of ``edges`` (sorted, in [0, 1]) until each piece is at most
+    ``ratio`` times its distance to every feature (t_f, δ_f): the distance from the
+    point t_f + i δ_f of the complex plane to the piece."""
+    edges = np.asarray(edges, float)
+    if len(feats) == 0:
+        return edges
+    tf, df = feats[:, 0], feats[:, 1]
+    lo, hi = edges[:-1], edges[1:]
+    done_lo, done_hi = [], []
+    for _ in range(64):
+        gap = np.maximum(0.0, np.maximum(lo[:, None] - tf, tf - hi[:, None]))
+        dist = np.hypot(df, gap).min(axis=1)
+        bad = (hi - lo > ratio * dist) & (hi - lo > 1e-14)
+        done_lo.append(lo[~bad])
+        done_hi.append(hi[~bad])
+        if not bad.any():
+            break
+        mid = 0.5 * (lo[bad] + hi[bad])
+        lo, hi = np.concatenate([lo[bad], mid]), np.concatenate([mid, hi[bad]])
+    else:
+        done_lo.append(lo)
+    out = np.unique(np.concatenate(done_lo + [[1.0]]))
+    return out
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -368,21 +456,79 @@ def _direct(geo, X, sigma, side, q):
 
 class _DirectTable:
     """R_1 on every reflecting diffuse segment, for both sides, as piecewise
-    Chebyshev interpolants on the segment's fixed (analytic) pieces."""
+    Chebyshev interpolants.
+
+    The pieces start as the segment's graded pieces (``geo.graded``: analytic between
+    the fixed breakpoints, and no longer than their distance to a nearby lamp or
+    vertex).  Each piece is then checked: R_1 is evaluated directly at a few points
+    between the Chebyshev nodes (where the interpolation error peaks) and a piece whose
+    interpolant misses by more than ``tol`` (relative to the largest R_1 on the
+    segment) is bisected, as long as halving shrinks the miss (``_STALL`` halvings in
+    a row that do not are allowed; a miss that never shrinks is the noise of the
+    direct evaluation, or a jump that no piece boundary follows) and at most
+    ``_MAX_SPLITS`` times.  ``residual`` is the largest
+    miss that remains (absolute, W·m⁻¹·rad⁻¹): the interpolation error of the table,
+    which :func:`quadrature_image_with_error` adds to its estimate.
+    """
 
     def __init__(self, geo: _Geometry, q: int):
-        self.D = 2 * q
-        self.z, self.bw = _chebyshev(self.D)
+        D = self.D = 2 * q
+        self.z, self.bw = _chebyshev(D)
+        # check points: extrema of T_D (the nodal polynomial), at both ends and inside
+        j = np.unique(np.clip(np.round(np.linspace(1, D - 1, 5)).astype(int), 1, D - 1))
+        zc = np.cos(j * np.pi / D)
+        self.tol = max(3.0 ** -D, 1e-10)
         self.tables = {}
+        self.residual = 0.0
+        self.splits = 0
         for tau in np.nonzero(~geo.mirror & (geo.albedo > 0))[0]:
-            edges = geo.breaks[tau]
-            t = edges[:-1, None] + np.diff(edges)[:, None] * 0.5 * (self.z + 1.0)
-            X = geo.a[tau] + t.reshape(-1, 1) * geo.e[tau]
-            K = len(X)
-            sig = np.full(2 * K, tau)
-            sides = np.concatenate([np.ones(K), -np.ones(K)])
-            vals = _direct(geo, np.concatenate([X, X]), sig, sides, q)
-            self.tables[tau] = (edges, vals.reshape(2, len(edges) - 1, self.D))
+            lo, hi = geo.graded[tau][:-1], geo.graded[tau][1:]
+            parent = np.full(len(lo), np.inf)
+            stall = np.zeros(len(lo), int)
+            keep_lo, keep_v, keep_r = [], [], []
+            scale = 0.0
+            for round_ in range(_MAX_SPLITS + 1):
+                vals, res = self._fit(geo, tau, lo, hi, q, zc)      # [2, P, D], [P]
+                scale = max(scale, float(np.abs(vals).max(initial=0.0)))
+                # split while the miss is above tolerance and halving still reduces it
+                # (allowing _STALL halvings without progress, for a feature not yet
+                # resolved at all): a miss that halving does not reduce is the noise of
+                # the direct evaluation, or a jump that no polynomial follows; it is
+                # kept, and reported.
+                stall = np.where(res < 0.5 * parent, 0, stall + 1)
+                bad = (res > self.tol * scale) & (stall <= _STALL) & (hi - lo > 1e-12)
+                if round_ == _MAX_SPLITS:
+                    bad[:] = False
+                keep_lo.append(lo[~bad]); keep_v.append(vals[:, ~bad]); keep_r.append(res[~bad])
+                if not bad.any():
+                    break
+                self.splits += int(bad.sum())
+                mid = 0.5 * (lo[bad] + hi[bad])
+                lo, hi = np.concatenate([lo[bad], mid]), np.concatenate([mid, hi[bad]])
+                parent, stall = np.tile(res[bad], 2), np.tile(stall[bad], 2)
+            lo = np.concatenate(keep_lo)
+            order = np.argsort(lo)
+            edges = np.append(lo[order], 1.0)
+            vals = np.concatenate(keep_v, axis=1)[:, order]
+            self.residual = max(self.residual, float(np.concatenate(keep_r).max(initial=0.0)))
+            self.tables[tau] = (edges, vals)
+
+    def _fit(self, geo, tau, lo, hi, q, zc):
+        """R_1 at the Chebyshev nodes of pieces [lo, hi] (both sides) and the largest
+        miss of their interpolants at the check points ``zc``."""
+        P, D, C = len(lo), self.D, len(zc)
+        w = hi - lo
+        t = np.concatenate([lo[:, None] + w[:, None] * 0.5 * (self.z + 1.0),
+                            lo[:, None] + w[:, None] * 0.5 * (zc + 1.0)], axis=1)   # [P, D+C]
+        X = geo.a[tau] + t.reshape(-1, 1) * geo.e[tau]
+        K = len(X)
+        sides = np.concatenate([np.ones(K), -np.ones(K)])
+        v = _direct(geo, np.concatenate([X, X]), np.full(2 * K, tau), sides, q)
+        v = v.reshape(2, P, D + C)
+        nodes, check = v[..., :D], v[..., D:]
+        c = self.bw / (zc[:, None] - self.z)                        # [C, D]
+        interp = np.einsum("spd,cd->spc", nodes, c) / c.sum(-1)
+        return nodes, np.abs(interp - check).max(axis=(0, 2))
 
     def evaluator(self, tau):
         edges, vals = self.tables[tau]
@@ -418,7 +564,7 @@ def _two_bounce(geo, X, sigma, side, q, table):
             continue
         if tau in table.tables:
             irr += _segment_integral(geo, X, sigma, side, tau, q, table.evaluator(tau),
-                                     extra=geo.breaks[tau][1:-1])
+                                     extra=table.tables[tau][0][1:-1])
     return 0.5 * geo.albedo[sigma] * irr
 
 
@@ -427,7 +573,9 @@ def _two_bounce(geo, X, sigma, side, q, table):
 def _u_breakpoints(geo, camera, k):
     """Image-line coordinates u at which the camera sees a vertex or a fixed breakpoint,
     directly or through up to k − 1 mirror reflections."""
-    pts = [geo.vertices] + [geo.a[t] + geo.breaks[t][:, None] * geo.e[t] for t in range(geo.S)]
+    # k ≥ 2: the pieces graded toward rapid variation of R_1 too (analytic, but narrow)
+    brk = geo.breaks if k == 1 else geo.graded
+    pts = [geo.vertices] + [geo.a[t] + brk[t][:, None] * geo.e[t] for t in range(geo.S)]
     level = np.concatenate(pts)
     images = [level]
     for _ in range(k - 1):
@@ -461,7 +609,9 @@ def _camera_nodes(geo, camera, k, q, panels):
     return np.concatenate(U), np.concatenate(W), np.concatenate(J)
 
 
-def _image(scene, geo, k, q, panels, unsampleable=True):
+def _image(scene, geo, k, q, panels, unsampleable=True, info=None):
+    """The image; ``info`` (a dict), if given, receives ``table_error``: a bound on
+    what the R_1 table's interpolation error (its residual) can change in a pixel."""
     cam = scene.camera
     U, W, pix = _camera_nodes(geo, cam, k, q, panels)
     d = cam.direction[None, :] + U[:, None] * cam.right[None, :]
@@ -509,6 +659,11 @@ def _image(scene, geo, k, q, panels, unsampleable=True):
             exclude[mi] = ms
             weight[mi] *= geo.reflectance[ms]
     image = np.bincount(pix, weights=W * value, minlength=cam.pixels)
+    if info is not None:
+        # |ΔR_2(x)| ≤ ρ(x)/2 · ∫ cos θ dθ · max|ΔR_1| ≤ ρ(x) max|ΔR_1|, mirrors only
+        # attenuate; 2× for the miss between the check points
+        info["table_error"] = 0.0 if table is None else \
+            2.0 * float(geo.albedo.max(initial=0.0)) * table.residual
     if k == 1 or unsampleable:
         image = image + _point_lights_seen(geo, cam, k)
     return image
@@ -603,14 +758,19 @@ def quadrature_image_with_error(scene: Scene, length: int, nodes: int = 12, pane
                                 unsampleable: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(image, error)``: :func:`quadrature_image` and a per-pixel error estimate.
 
-    The estimate is |I(nodes) − I(nodes // 2)| + 1e-12 · max|I|: the change when the
-    Gauss–Legendre order is halved at every level.  The rules converge exponentially
-    (see the module docstring), so this bounds the error of I(nodes) with a wide margin.
+    The estimate is |I(nodes) − I(nodes // 2)| + ε_table + 1e-12 · max|I|: the change
+    when the Gauss–Legendre order is halved at every level, plus (k = 3) the largest
+    miss ε_table of the R_1 table against R_1 evaluated directly, at check points
+    between its Chebyshev nodes, times 2 ρ_max (what a miss of R_1 can change in R_2).
+    The rules converge exponentially (see the module docstring), so this bounds the
+    error of I(nodes) with a wide margin — provided every piece is resolved, which the
+    grading of the R_1 table toward nearby lamps and vertices, and the check, see to.
     """
     _check(scene, length, nodes, panels)
     geo = _Geometry(scene, panels)
     args = int(length), int(nodes), int(panels), bool(unsampleable)
-    img = _image(scene, geo, *args)
+    info = {}
+    img = _image(scene, geo, *args, info=info)
     half = _image(scene, geo, args[0], max(1, args[1] // 2), *args[2:])
-    err = np.abs(img - half) + 1e-12 * float(np.abs(img).max(initial=0.0))
+    err = np.abs(img - half) + info["table_error"] + 1e-12 * float(np.abs(img).max(initial=0.0))
     return img, err
