@@ -13,7 +13,7 @@ from flatland.errors import SceneError
 from flatland.scene import CAMERA_TYPES, MATERIAL_TYPES, Scene
 from flatland.scenefile import builtin_names, load_scene, scene_from_dict
 
-BUILTINS = ("cornell", "furnace", "furnace_nonconvex", "glossy_plates", "pool", "thin_lens")
+BUILTINS = ("cornell", "furnace", "furnace_nonconvex", "glossy_plates", "pool", "thin_lens", "veach_mis")
 ENCLOSURES = ("furnace", "furnace_nonconvex", "cornell")
 
 

@@ -1,0 +1,254 @@
+"""Every course figure, in one run: ``flatland figures [--out figures/] [--quick] [--seed S]``.
+
+``FIGURES`` lists the figure modules in the order of the course; each one's ``write(out_dir,
+quick, seed)`` returns {"files": [paths], "data": {numbers behind the figures}}.
+:func:`write_all` runs them all, then writes ``index.json`` (every file and every data
+dict) and ``README.md`` (a gallery: each figure with the course point it makes).
+
+Modules written by other parts of the project are imported lazily: one that is not
+there yet is skipped with a warning (printed, and listed under "skipped" in the index),
+never silently.  Everything is a function of the seed: the same seed writes the same
+figures and the same index.  ``quick`` makes every module use small sample counts (a
+smoke test and a preview: the whole quick run takes well under two minutes); the full
+run takes several minutes on two cores.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SceneError
+
+
+@dataclass(frozen=True)
+class FigureModule:
+    name: str            # key in index.json
+    module: str          # flatland.<module>, imported when the figures are written
+    function: str        # its function: write(out_dir, quick=, seed=) -> {"files", "data"}
+    title: str           # the gallery's section title
+    point: str           # the course point, one paragraph (for modules that bring no captions)
+    adapter: object = None   # adapter(module, out_dir, quick, seed) for another signature
+
+
+def _techniques(mod, out_dir, quick: bool, seed: int) -> dict:
+    """flatland.figures_techniques for the Cornell box, length 4 (it returns a list of paths)."""
+    from . import load_scene
+    spp = 64 if quick else 1024
+    files = mod.write_technique_figures(load_scene("cornell"), 4, out_dir, spp=spp, seed=seed)
+    return {"files": [str(f) for f in files], "data": {"scene": "cornell", "length": 4, "spp": spp,
+                                                        "seed": seed}}
+
+
+FIGURES: list[FigureModule] = [
+    FigureModule("vpl", "flatland.figures_vpl", "write", "VPL rendering is one path sampling technique",
+                 "Instant radiosity samples light sub-paths (the VPLs) and camera rays, and connects "
+                 "them: the technique s = k − 1, t = 2."),
+    FigureModule("mis1d", "flatland.figures_mis1d", "write", "Multiple importance sampling in one dimension",
+                 "The course's first MIS slide, with numbers."),
+    FigureModule("veach", "flatland.figures_veach", "write", "Veach's MIS scene",
+                 "BSDF sampling against light sampling, and MIS of the two."),
+    FigureModule("techniques", "flatland.figures_techniques", "write_technique_figures",
+                 "Every bidirectional technique of a path (Cornell box, length 4)",
+                 "All the ways of sampling one path, each with the terms it does not importance "
+                 "sample, and their MIS weights.", adapter=_techniques),
+    FigureModule("sds", "flatland.figures_sds", "write", "Specular–diffuse–specular paths",
+                 "The limits of local path sampling: caustics seen through water."),
+    FigureModule("speed", "flatland.figures_speed", "write", "Sub-path reuse and speed",
+                 "Reusing sub-paths buys speed, not robustness."),
+]
+
+#: one paragraph per file: the course point the figure makes (for the gallery)
+CAPTIONS = {
+    "vpl_splotches_glossy.png":
+        "**Splotches from a spiky BRDF.** The Cornell box with a glossy tall box (Phong exponent "
+        "1000), indirect light only (path lengths 3–4), rendered with 64 VPLs, next to the converged "
+        "reference and to bidirectional path tracing at the same number of rays. The VPL image is "
+        "smooth but wrong in big coherent bumps; BPT's image is noisy. Plotted as curves (a flatland "
+        "image is 1D), the difference is plain: a VPL's error is shared by all the pixels it lights "
+        "(neighbouring pixels' errors are strongly correlated), BPT's errors are independent from "
+        "pixel to pixel. Splotches are variance, just correlated, and here they are the glossy "
+        "lobe's fault: the connection factor c = f_s G f_s is huge when either end is spiky "
+        "(course slides 5 and 11).",
+    "vpl_splotches_corners.png":
+        "**Splotches near corners.** The diffuse Cornell box: now the splotches sit where VPLs come "
+        "close to the shaded surfaces (the corner of the tall box and the floor, the narrow gap "
+        "between the tall box and the green wall), because G = cos cos / r diverges as the VPL "
+        "approaches the point. Nothing about the connection edge is importance sampled (slide 10).",
+    "vpl_clamping.png":
+        "**Clamping trades splotches for bias.** Every VPL's factor c is replaced by min(c, c_max). "
+        "Left: the energy lost against the converged reference as a function of c_max (log axis; "
+        "'off' = no clamping, which is unbiased), for the image and for each path length, with ±2 "
+        "standard errors from independent VPL sets, and one independent clamped render (×) that "
+        "lands on the curve. Right: where the clamped image darkens, pixel by pixel: first at the "
+        "corner and on (and in the reflections of) the glossy box, then everywhere (slide 6: "
+        "clamping \"removes a lot of energy\", darkening surfaces and changing the look of materials).",
+    "mis1d.png":
+        "**MIS in 1D.** An integrand with a broad bump and a narrow spike, a pdf p_a that matches the "
+        "bump (with a thin tail under the spike) and a pdf p_b that matches the spike. A p_a sample "
+        "that lands in the spike is an outlier hundreds of times the mean: 99 % of p_a's variance "
+        "comes from 0.1 % of its samples. The one-sample combined estimator f / ((p_a + p_b)/2) "
+        "(slide 15) and the multi-sample balance and power heuristics divide by a density that is "
+        "large wherever either technique is good: variances computed exactly by quadrature and "
+        "measured, with the orderings that are guaranteed (balance ≤ one-sample / 2; Veach's bound) "
+        "and the one that is only expected (power ≤ balance).",
+    "veach_mis.png":
+        "**Veach's scene, in 1D.** Four glossy plates (exponents 10⁶ … 10³) reflect four lights of "
+        "equal power and increasing size (scene `veach_mis`). Path length 2: BSDF sampling alone (the "
+        "camera ray's reflection hits a light, s = 0), light sampling alone (next event, s = 1), and "
+        "MIS over just those two with the balance and the power heuristic, at 16 spp, plate by plate "
+        "as curves against the reference; then each estimator's per-pixel relative error (MIS "
+        "follows the better technique) and the per-pixel weight of BSDF sampling.",
+    "veach_mis_grid.png":
+        "**Who wins where.** Veach's 4 × 4 picture as a table: for each plate and light, the share of "
+        "the MIS image carried by BSDF sampling and the relative error of each estimator. BSDF "
+        "sampling wins for sharp plates and large lights (a light sample rarely falls in a narrow "
+        "lobe), light sampling for rough plates and small lights (a BSDF sample rarely hits a small "
+        "light); MIS is robust across the whole grid.",
+    "technique_table.png":
+        "**Every technique, every length.** Bidirectional path tracing of the Cornell box: each "
+        "technique (s, t) of each path length as its own unweighted estimate, its MIS weight and its "
+        "weighted contribution; no single technique is good everywhere, their MIS combination is "
+        "(slides 13–17).",
+    "all_techniques.png":
+        "**All the ways to sample one path.** One length-4 path of the Cornell box, sampled by each "
+        "technique s = 0 … 5: light sub-path vertices, camera sub-path vertices and the connection; "
+        "each technique importance samples some terms of the measurement contribution and not "
+        "others (slide 14).",
+    "mis_weights.png":
+        "**MIS weights of a path.** How the weights of the techniques change along a family of paths; "
+        "a short connection edge gets a low weight in the techniques that connect along it: the "
+        "singularity is cancelled (slide 16).",
+}
+
+
+def _module_doc(mod) -> str:
+    doc = (mod.__doc__ or "").strip().split("\n\n")[0]
+    return " ".join(doc.split())
+
+
+def _jsonable(x):
+    """numpy → Python, non-finite floats → None (JSON has no inf or nan), paths → str."""
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
+
+
+def _load(fm: FigureModule):
+    """The write function of a figure module, or (None, reason) if it is not there."""
+    try:
+        mod = importlib.import_module(fm.module)
+    except ImportError as e:
+        return None, None, f"{fm.module} is not available ({e})"
+    fn = getattr(mod, fm.function, None)
+    if fn is None:
+        return None, mod, f"{fm.module} has no {fm.function}()"
+    if fm.adapter is not None:
+        return (lambda out, quick, seed: fm.adapter(mod, out, quick, seed)), mod, None
+    return fn, mod, None
+
+
+def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: bool = True) -> dict:
+    """Run every figure module in order; write ``index.json`` and ``README.md``; return the index.
+
+    The index is {"seed", "quick", "figures": {name: {"title", "files", "data"}},
+    "skipped": {name: reason}}; file paths are relative to ``out_dir``.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2 ** 31:
+        raise SceneError("--seed", f"seed must be a whole number in 0 … 2^31 − 1, got {seed!r}")
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise SceneError("--out", f"{str(out)!r} is a file; give a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    from tqdm import tqdm
+
+    index = {"seed": int(seed), "quick": bool(quick), "figures": {}, "skipped": {}}
+    docs, seconds = {}, {}
+    bar = tqdm(FIGURES, desc="figures", unit="module", disable=not progress, file=sys.stderr)
+    for fm in bar:
+        bar.set_postfix_str(fm.name)
+        fn, mod, why = _load(fm)
+        if fn is None:
+            print(f"flatland figures: warning: skipping {fm.name!r}: {why}", file=sys.stderr)
+            index["skipped"][fm.name] = why
+            continue
+        start = time.perf_counter()
+        result = fn(out, quick=quick, seed=seed)
+        if isinstance(result, (list, tuple)):       # a module that returns only its files
+            result = {"files": list(result), "data": {}}
+        seconds[fm.name] = time.perf_counter() - start
+        files = []
+        for f in result.get("files", []):
+            p = Path(f)
+            try:
+                files.append(str(p.resolve().relative_to(out.resolve())))
+            except ValueError:
+                files.append(str(p))
+        index["figures"][fm.name] = {"title": fm.title, "files": files,
+                                     "data": _jsonable(result.get("data", {}))}
+        docs[fm.name] = {**CAPTIONS, **(getattr(mod, "CAPTIONS", None) or {}),
+                         **(result.get("captions") or {}), "__doc__": _module_doc(mod) or fm.point}
+    bar.close()
+    (out / "index.json").write_text(json.dumps(_jsonable(index), indent=1, allow_nan=False) + "\n")
+    (out / "README.md").write_text(gallery(index, docs))
+    if progress:
+        for name, s in seconds.items():
+            print(f"  {name:<11} {s:7.1f} s", file=sys.stderr)
+        print(f"  {'total':<11} {sum(seconds.values()):7.1f} s   ({'quick' if quick else 'full'}, seed {seed})",
+              file=sys.stderr)
+    index["seconds"] = seconds
+    return index
+
+
+
+
+def gallery(index: dict, docs: dict) -> str:
+    """The figures' README.md: one section per module, one paragraph per figure."""
+    lines = ["# The course figures", "",
+             "Written by `flatland figures` "
+             f"({'`--quick`, small sample counts' if index['quick'] else 'full sample counts'}, seed "
+             f"{index['seed']}); every number behind them is in [`index.json`](index.json). They follow "
+             "Křivánek's course *Bidirectional path sampling techniques*; regenerate them with "
+             "`flatland figures --out figures/` (a few minutes) or preview with `--quick`.", ""]
+    for fm in FIGURES:
+        entry = index["figures"].get(fm.name)
+        if entry is None:
+            if fm.name in index["skipped"]:
+                lines += [f"## {fm.title}", "", f"*(not written: {index['skipped'][fm.name]})*", ""]
+            continue
+        lines += [f"## {fm.title}", ""]
+        caps = docs.get(fm.name, {})
+        for f in entry["files"]:
+            name = Path(f).name
+            text = caps.get(name) or caps.get("__doc__") or fm.point
+            lines += [f"![{name}]({f})", "", text, ""]
+    return "\n".join(lines)
+
+
+def run_cli(args) -> int:
+    """``flatland figures``: the command-line entry point (see flatland/cli.py)."""
+    index = write_all(args.out, quick=args.quick, seed=args.seed, progress=True)
+    n = sum(len(v["files"]) for v in index["figures"].values())
+    print(f"wrote {n} figures, {Path(args.out) / 'index.json'} and {Path(args.out) / 'README.md'}")
+    for name, why in index["skipped"].items():
+        print(f"skipped {name}: {why}")
+    return 0
