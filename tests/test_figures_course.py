@@ -267,3 +267,26 @@ def test_veach_mis_geometry():
     power = [2 * scene.materials[li.materials[0]].emission * np.hypot(*(li.points[1] - li.points[0]))
              for li in lights]
     assert np.allclose(power, power[0], rtol=1e-4)
+
+
+# --- where local path sampling fails: the data behind the SDS figures ------------------
+
+def test_no_technique_samples_the_caustic_under_a_point_light_and_pinhole(figures):
+    """In `flatland figures --quick`'s own data: every technique's length-4 estimate
+    (unweighted and weighted) and the combined image are exactly 0 on the pixels that
+    see the pool bottom only through the water (L S D S E), while the rest of the
+    image is lit, so the zeros are not a black render."""
+    _, index, _ = figures
+    zero = index["figures"]["sds"]["data"]["zero"]["lengths"]["4"]
+    assert max(zero["max_abs_unweighted"]) == 0.0
+    assert max(zero["max_abs_weighted"]) == 0.0
+    assert zero["max_abs_image"] == 0.0
+    assert zero["mean_image_elsewhere"] > 0.0
+
+
+def test_the_hit_the_light_technique_degrades_as_the_light_shrinks(figures):
+    """The fitted log-log slope of s = 0's relative variance against the light's size
+    is negative by more than 4 of its standard errors."""
+    _, index, _ = figures
+    fit = index["figures"]["sds"]["data"]["light_slope"]
+    assert fit["slope"] + 4 * fit["slope_se"] < 0, fit

@@ -11,7 +11,9 @@ The same VPLs serve every pixel: the estimate is unbiased pixel by pixel, but th
 error is correlated across pixels, and shows as splotches instead of noise.
 Nothing about the connection edge is importance sampled: c diverges as
 ‖y_i − z_1‖ → 0 (G ∝ 1/r) and is huge for spiky BSDFs.  *Clamping* replaces c by
-min(c, c_max) (units m⁻¹·rad⁻², independent of the number of VPLs), which bounds
+min(c, c_max) (independent of the number of VPLs; units m⁻¹·rad⁻² for VPLs on
+surfaces, while for y_0, the light itself, c carries Le, so a threshold clamps direct
+light on a different scale: the figures clamp indirect light, k ≥ 3), which bounds
 every VPL's contribution at the price of energy: a bias that darkens exactly where
 VPLs are close (corners) or BSDFs are spiky.
 
