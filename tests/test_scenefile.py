@@ -101,8 +101,13 @@ def test_builtin_loads(name):
     scene = load_scene(name)
     assert isinstance(scene, Scene)
     assert scene.name == name
-    assert 64 <= scene.camera.pixels <= 128
     lo, hi = scene.bounds()
+    if name == "veach_mis":
+        # Veach's layout needs room: four plates stepped apart and four lights 0.2 apart
+        # in [-1.1, 1.3]², and 768 pixels to resolve highlights one light apart
+        assert scene.camera.pixels == 768 and np.all(lo >= -1.5) and np.all(hi <= 1.5), (lo, hi)
+        return
+    assert 64 <= scene.camera.pixels <= 128
     assert np.all(lo >= -1.0) and np.all(hi <= 1.0), (lo, hi)
 
 
