@@ -1,0 +1,34 @@
+"""`flatland bench --quick` runs (so it cannot rot) and reports every figure.
+
+Its numbers are printed, never asserted: speed targets live in the benchmark and in
+benchmarks/RESULTS.md, not in tests.  This test only checks that every section ran
+and produced finite, positive figures.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_bench_quick_reports_every_section(tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    out = tmp_path / "bench.json"
+    r = subprocess.run([sys.executable, "-m", "flatland.cli", "bench", "--quick", "--json", str(out)],
+                       capture_output=True, text=True, env=env, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "HEADLINE" in r.stdout and "samples per second" in r.stdout and "start-up" in r.stdout
+    res = json.loads(out.read_text())
+    for key in ("machine", "raycast", "techniques", "length_scaling", "threads", "startup"):
+        assert key in res, key
+    assert all(row["samples_per_second"] > 0 and math.isfinite(row["samples_per_second"])
+               for row in res["techniques"])
+    assert all(s > 0 for s in res["length_scaling"]["seconds_per_sample"])
+    assert res["threads"]["speedup"] > 0
+    st = res["startup"]
+    for run in ("first_ever", "warm", "warm_512_pixels"):
+        assert st[run]["wall_seconds"] > 0 and st[run]["peak_memory_mb"] > 0
