@@ -47,6 +47,7 @@ from PIL import Image, ImageDraw
 
 from .output import BACKGROUND, INK, MUTED, font, srgb
 from .scene import Camera, PointLight, Scene, compile_scene
+from .output import paragraph as _paragraph, wrap_text as _wrap
 
 #: the length of L S D S E: x_0 (light) x_1 (water) x_2 (bottom) x_3 (water) x_4 (eye)
 CAUSTIC_LENGTH = 4
@@ -702,27 +703,6 @@ SPECULAR = (60, 140, 210)
 GRID = (205, 205, 200)
 
 
-def _wrap(text: str, f, width: float) -> list[str]:
-    out, line = [], ""
-    for word in text.split(" "):
-        trial = word if not line else line + " " + word
-        if f.getlength(trial) <= width or not line:
-            line = trial
-        else:
-            out.append(line)
-            line = word
-    if line:
-        out.append(line)
-    return out
-
-
-def _paragraph(draw, xy, text, f, width, fill=INK, spacing=1.32) -> int:
-    """Wrapped text at xy; returns the y below it."""
-    x, y = xy
-    for line in _wrap(text, f, width):
-        draw.text((x, y), line, font=f, fill=fill)
-        y += round(f.size * spacing)
-    return y
 
 
 def _runs(mask) -> list[tuple[int, int]]:

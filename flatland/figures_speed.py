@@ -47,6 +47,7 @@ from PIL import Image, ImageDraw
 
 from .output import BACKGROUND, INK, MUTED, font, srgb
 from .scene import Scene, compile_scene
+from .output import paragraph as _paragraph, wrap_text as _wrap
 
 SCENES = ("cornell", "pool", "cornell_up")
 #: the fixed path length of the per-technique comparison, per scene
@@ -486,26 +487,6 @@ def _mpl_image(fig) -> Image.Image:
     return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
 
 
-def _wrap(text: str, f, width: float) -> list[str]:
-    out, line = [], ""
-    for word in text.split(" "):
-        trial = word if not line else line + " " + word
-        if f.getlength(trial) <= width or not line:
-            line = trial
-        else:
-            out.append(line)
-            line = word
-    if line:
-        out.append(line)
-    return out
-
-
-def _paragraph(draw, xy, text, f, width, fill=INK, spacing=1.32) -> int:
-    x, y = xy
-    for line in _wrap(text, f, width):
-        draw.text((x, y), line, font=f, fill=fill)
-        y += round(f.size * spacing)
-    return y
 
 
 def duration(sec: float) -> str:

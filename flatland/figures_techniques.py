@@ -36,6 +36,7 @@ from . import draw as dr
 from .errors import SceneError
 from .output import BACKGROUND, INK, MUTED, auto_white, font, srgb
 from .scene import Scene, compile_scene
+from .output import paragraph, wrap_text as _wrap
 
 #: the path length of the MIS-weight figure (x_0 light, x_1, x_2, x_3 camera)
 MIS_LENGTH = 3
@@ -513,28 +514,9 @@ def _mpl_figure(size_px, dpi=100):
     return fig
 
 
-def _wrap(text: str, f, width: float) -> list[str]:
-    out, line = [], ""
-    for word in text.split(" "):
-        trial = word if not line else line + " " + word
-        if f.getlength(trial) <= width or not line:
-            line = trial
-        else:
-            out.append(line)
-            line = word
-    if line:
-        out.append(line)
-    return out
-
-
 def _paragraph(draw, xy, text, f, width, fill=INK, spacing=1.3) -> int:
-    """Wrapped text; returns the y below it."""
-    x, y = xy
-    size = f.size
-    for line in _wrap(text, f, width):
-        draw.text((x, y), line, font=f, fill=fill)
-        y += round(size * spacing)
-    return y
+    """Wrapped text; returns the y below it (this module's line spacing)."""
+    return paragraph(draw, xy, text, f, width, fill, spacing)
 
 
 def _hatch_box(img, box, text=None, f=None):

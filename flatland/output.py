@@ -30,6 +30,30 @@ def font(size: int, bold: bool = False) -> ImageFont.FreeTypeFont:
     return ImageFont.truetype(path, size)
 
 
+def wrap_text(text: str, f, width: float) -> list[str]:
+    """Words of ``text`` in lines no wider than ``width`` pixels in font ``f``."""
+    out, line = [], ""
+    for word in text.split(" "):
+        trial = word if not line else line + " " + word
+        if f.getlength(trial) <= width or not line:
+            line = trial
+        else:
+            out.append(line)
+            line = word
+    if line:
+        out.append(line)
+    return out
+
+
+def paragraph(draw, xy, text, f, width, fill=INK, spacing=1.32) -> int:
+    """Wrapped text at xy; returns the y below it."""
+    x, y = xy
+    for line in wrap_text(text, f, width):
+        draw.text((x, y), line, font=f, fill=fill)
+        y += round(f.size * spacing)
+    return y
+
+
 def srgb(x: np.ndarray) -> np.ndarray:
     """Linear [0, 1] → 8-bit sRGB."""
     x = np.clip(x, 0.0, 1.0)
