@@ -46,7 +46,8 @@ def machine() -> dict:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "numba_threads": numba.config.NUMBA_NUM_THREADS,
             "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
-            "platform": platform.platform(), "date": time.strftime("%Y-%m-%d %H:%M")}
+            "platform": platform.platform(), "date": time.strftime("%Y-%m-%d %H:%M"),
+            "loadavg": _loadavg()}
 
 
 def _time_render(scene, sd, k_min, k_max, spp, techniques=None, independent=False, repeats=3):
@@ -76,7 +77,7 @@ def technique_throughput(names=("cornell", "pool"), lengths=(2, 4, 8, 16), quick
             sec = _time_render(scene, sd, k, k, spp, repeats=1 if quick else 3)
             rows.append({"scene": name, "length": k, "technique": "BPT+MIS (reuse, all s)",
                          "samples_per_second": P * spp / sec})
-            for s in ([0, 1, k // 2, k, k + 1] if not quick else [0, k]):
+            for s in (sorted({0, 1, k // 2, k, k + 1}) if not quick else [0, k]):
                 sec = _time_render(scene, sd, k, k, spp, techniques=lambda kk, ss, s=s: ss == s,
                                    independent=True, repeats=1 if quick else 2)
                 rows.append({"scene": name, "length": k, "technique": f"s={s} t={k + 1 - s} alone",
@@ -103,42 +104,93 @@ def length_scaling(name="cornell", lengths=(2, 4, 8, 16, 32), quick=False) -> di
             "loglog_slope": slope, "loglog_slope_longest": tail}
 
 
+def _loadavg():
+    try:
+        with open("/proc/loadavg") as f:
+            return float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def thread_speedup(name="cornell", k=4, quick=False) -> dict:
+    """One thread against all threads, BPT with MIS; best of several wall-clock runs.
+
+    Also the process CPU time of the best all-threads run over one thread's: 1 means
+    the threads do no extra work, so that a speed-up below the thread count comes
+    from the machine (other processes on the cores), not from the renderer.
+    """
     import numba
     from . import load_scene
+    from .render import render_bpt
     from .scene import compile_scene
     scene = load_scene(name)
     sd = compile_scene(scene)
     P = scene.camera.pixels
-    spp = (20_000 if quick else 200_000) // (P * k)
+    spp = max(1, (100_000 if quick else 500_000) // (P * k))
     _time_render(scene, sd, k, k, 1, repeats=1)
     n_all = numba.config.NUMBA_NUM_THREADS
     old = numba.get_num_threads()
+    load_before = _loadavg()
+
+    def best(repeats):
+        wall, cpu = np.inf, np.inf
+        for r in range(repeats):
+            w, c = time.perf_counter(), time.process_time()
+            render_bpt(scene, k, k, spp, seed=r, compiled=sd)
+            w, c = time.perf_counter() - w, time.process_time() - c
+            if w < wall:
+                wall, cpu = w, c
+        return wall, cpu
     try:
         numba.set_num_threads(1)
-        one = _time_render(scene, sd, k, k, spp, repeats=1 if quick else 3)
+        one, one_cpu = best(3 if quick else 5)
         numba.set_num_threads(n_all)
-        many = _time_render(scene, sd, k, k, spp, repeats=1 if quick else 3)
+        many, many_cpu = best(3 if quick else 5)
     finally:
         numba.set_num_threads(old)
     return {"scene": name, "length": k, "threads": n_all, "one_thread_sps": P * spp / one,
-            "all_threads_sps": P * spp / many, "speedup": one / many}
+            "all_threads_sps": P * spp / many, "speedup": one / many,
+            "cpu_efficiency": one_cpu / many_cpu if many_cpu > 0 else None,
+            "loadavg": [load_before, _loadavg()]}
 
 
+# Peak memory is the child's VmHWM (Linux): ru_maxrss would be wrong, since Linux
+# carries the parent's peak over into a child across fork/vfork + exec, so that after
+# the ray-casting benchmarks every child would report the benchmark's own peak.
 _CHILD = """
 import resource, sys, time
 t0 = time.perf_counter()
 from flatland.cli import main
 main(sys.argv[1:])
 print("SECONDS", time.perf_counter() - t0)
-print("MAXRSS_KB", resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+peak = None
+try:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmHWM:"):
+                peak = int(line.split()[1])
+except OSError:
+    pass
+if peak is None:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print("MAXRSS_KB", peak)
 """
 
 
-def _child(args, cache_dir):
+# the same render through the Python API: start-up without the command line's imports
+_API = """
+from flatland import load_scene
+from flatland.render import render_techniques
+render_techniques(load_scene("cornell"), length=4, spp=64)
+"""
+
+
+def _child(args, cache_dir, code=None):
     env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
+    script = _CHILD if code is None else _CHILD.replace(
+        "from flatland.cli import main\nmain(sys.argv[1:])\n", code.strip() + "\n")
     t0 = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", _CHILD, *args], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-c", script, *args], capture_output=True, text=True,
                          env=env, timeout=900)
     wall = time.perf_counter() - t0
     if out.returncode != 0:
@@ -152,10 +204,11 @@ def startup() -> dict:
     args = ["render", "cornell", "--length", "4", "--spp", "64", "--quiet"]
     with tempfile.TemporaryDirectory() as cache:
         cold = _child(args, cache)
-        warm = _child(args, cache)
+        warm = min((_child(args, cache) for _ in range(3)), key=lambda r: r["wall_seconds"])
+        api = min((_child([], cache, _API) for _ in range(3)), key=lambda r: r["wall_seconds"])
         big = _child(args[:-1] + ["--pixels", "512", "--quiet"], cache)
     return {"command": "flatland " + " ".join(args), "first_ever": cold, "warm": warm,
-            "warm_512_pixels": big}
+            "warm_api": api, "warm_512_pixels": big}
 
 
 def run(quick: bool = False, progress: bool = True) -> dict:
@@ -172,6 +225,7 @@ def run(quick: bool = False, progress: bool = True) -> dict:
         if progress:
             print(f"[bench] {name} …", file=sys.stderr, flush=True)
         results[name] = fn()
+    results["machine"]["loadavg_end"] = _loadavg()
     return results
 
 
@@ -180,10 +234,14 @@ def report(r: dict) -> str:
     m = r["machine"]
     lines = [f"flatland bench{' --quick' if r['quick'] else ''} on {m['cpu']}, {m['cores']} cores "
              f"({m['numba_threads']} numba threads), Python {m['python']}, numpy {m['numpy']}, "
-             f"numba {m['numba']}, {m['date']}", ""]
+             f"numba {m['numba']}, {m['date']}",
+             f"load average {m.get('loadavg')} at the start, {m.get('loadavg_end')} at the end"
+             + ("   (other work on the machine: timings are noisy)"
+                if max(m.get("loadavg") or 0, m.get("loadavg_end") or 0) > 0.5 else ""), ""]
     from .benchmarks import raycast
     lines.append(raycast.report(r["raycast"]))
-    lines += ["", "samples per second (a sample = one pixel sample):",
+    lines += ["", "samples per second (a sample = one pixel sample; target: cornell k = 4 "
+              "BPT+MIS ≥ 300,000):",
               f"  {'scene':8} {'k':>3}  {'technique':26} {'samples/s':>12}"]
     for row in r["techniques"]:
         lines.append(f"  {row['scene']:8} {row['length']:3d}  {row['technique']:26} "
@@ -196,14 +254,22 @@ def report(r: dict) -> str:
                  "between the two longest lengths (target: ≤ 2)")
     th = r["threads"]
     lines += ["", f"threads ({th['scene']}, k = {th['length']}): 1 thread {th['one_thread_sps']:,.0f}/s, "
-              f"{th['threads']} threads {th['all_threads_sps']:,.0f}/s, speed-up {th['speedup']:.2f}×"]
+              f"{th['threads']} threads {th['all_threads_sps']:,.0f}/s, speed-up {th['speedup']:.2f}× "
+              "(target ≥ 1.8)"
+              + (f"; CPU-time efficiency {th['cpu_efficiency']:.2f} (1 = no extra work), "
+                 f"load average {th['loadavg'][0]} before, {th['loadavg'][1]} after"
+                 if th.get("cpu_efficiency") else "")]
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
-              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB",
-              f"  warm run: {st['warm']['wall_seconds']:.2f} s, peak {st['warm']['peak_memory_mb']:.0f} MB",
+              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB (target < 30 s)",
+              f"  warm run: {st['warm']['wall_seconds']:.2f} s, peak {st['warm']['peak_memory_mb']:.0f} MB"
+              " (best of 3; target < 2 s)",
+              *([f"  warm run through the Python API (render_techniques, no command-line "
+                 f"imports): {st['warm_api']['wall_seconds']:.2f} s, "
+                 f"peak {st['warm_api']['peak_memory_mb']:.0f} MB"] if "warm_api" in st else []),
               f"  warm run at 512 pixels: {st['warm_512_pixels']['wall_seconds']:.2f} s, "
-              f"peak {st['warm_512_pixels']['peak_memory_mb']:.0f} MB"]
+              f"peak {st['warm_512_pixels']['peak_memory_mb']:.0f} MB (target < 500 MB)"]
     return "\n".join(lines)
 
 

@@ -295,7 +295,7 @@ def compile_scene(scene: Scene):
     (∫ Le |cos θ| dθ over a half-plane of directions is 2 Le).
     """
     from .kernels import scenedata as sd
-    from .kernels.bvh import build_bvh
+    from .kernels.bvh import build_bvh, leaf_segments
 
     names = list(scene.materials)
     index = {n: i for i, n in enumerate(names)}
@@ -364,6 +364,7 @@ def compile_scene(scene: Scene):
         light_cdf=f64(light_cdf),
         bvh_min=bvh.node_min, bvh_max=bvh.node_max, bvh_left=bvh.node_left,
         bvh_start=bvh.node_start, bvh_count=bvh.node_count, bvh_prims=bvh.prims,
+        bvh_segs=leaf_segments(bvh, f64(seg_a), f64(seg_b)),
         cam_type=sd.THIN_LENS if thin else sd.PINHOLE,
         cam_pos=f64(cam.position), cam_dir=f64(cam.direction), cam_right=f64(cam.right),
         cam_tan_half=float(cam.tan_half), cam_pixels=int(cam.pixels),

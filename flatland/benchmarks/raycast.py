@@ -17,9 +17,12 @@ brute force at 16 segments.
 
 Clocks.  One-thread figures are the CPU time of the working thread, which leaves out
 the time other processes hold the core; multi-thread figures are wall time, each run
-started when the machine is idle (waiting up to 30 s), and come with the CPU time of
-the run, which shows whether the threads did extra work.  numba compiles for the host
-CPU, gcc -O2 for baseline x86-64; both brute-force loops are scalar and branchy.
+started when the machine is idle, and come with the CPU time of the run, which shows
+whether the threads did extra work.  The waiting for an idle machine is capped: at
+most 30 s before a run and 60 s in all (quick mode: 5 s and 10 s), so that a busy
+machine costs a minute, not half an hour; the report says how many runs started
+idle.  numba compiles for the host CPU, gcc -O2 for baseline x86-64; both
+brute-force loops are scalar and branchy.
 
     python -m flatland.benchmarks.raycast [--quick]     (or: flatland bench)
 """
@@ -50,6 +53,10 @@ SIZES = (16, 256, 4096, 65536, 100_000, 1_000_000)
 QUICK_SIZES = (16, 256, 4096, 65536, 100_000)
 BRUTE_WORK = 3e8        # segment tests allowed per brute-force measurement (full mode)
 QUICK_BRUTE_WORK = 5e7
+IDLE_BUDGET = 60.0      # seconds of waiting for an idle machine, all runs together
+QUICK_IDLE_BUDGET = 10.0
+IDLE_PER_WAIT = 30.0    # at most this long before any one run
+QUICK_IDLE_PER_WAIT = 5.0
 
 C_SOURCE = r"""
 #include <math.h>
@@ -239,14 +246,47 @@ def _wait_for_idle(max_wait: float = 30.0, threshold: float = 0.95) -> bool:
     return False
 
 
-def _parallel_times(fn, repeats: int, min_total: float) -> tuple[float, float]:
+class IdleWaiter:
+    """Waits for an idle machine before multi-thread runs, within a total budget.
+
+    A run waits at most ``per_wait`` seconds, and all runs together at most
+    ``budget`` seconds: on a machine that stays busy the benchmark measures what it
+    gets (and says so: ``waited``, ``idle``, ``busy``) instead of waiting 30 s per run.
+    """
+
+    def __init__(self, budget: float, per_wait: float):
+        self.left = budget
+        self.per_wait = per_wait
+        self.waited = 0.0   # seconds spent waiting
+        self.idle = 0       # runs started on an idle machine
+        self.busy = 0       # runs started on a busy one (wait timed out, or no budget left)
+
+    def wait(self) -> bool:
+        if self.left <= 0:
+            self.busy += 1
+            return False
+        t = time.perf_counter()
+        ok = _wait_for_idle(min(self.per_wait, self.left))
+        dt = time.perf_counter() - t
+        self.left -= dt
+        self.waited += dt
+        if ok:
+            self.idle += 1
+        else:
+            self.busy += 1
+        return ok
+
+
+def _parallel_times(fn, repeats: int, min_total: float, waiter: IdleWaiter | None = None
+                    ) -> tuple[float, float]:
     """(shortest wall time, process CPU time of that run) of ``fn()``, each run started
-    when the machine is idle (as far as that happens within a while)."""
+    when the machine is idle (as far as ``waiter`` lets it wait)."""
     best = (np.inf, np.inf)
     total = 0.0
     runs = 0
     while runs < repeats or total < min_total:
-        _wait_for_idle()
+        if waiter is not None:
+            waiter.wait()
         w, c = time.perf_counter(), time.process_time()
         fn()
         w, c = time.perf_counter() - w, time.process_time() - c
@@ -256,7 +296,7 @@ def _parallel_times(fn, repeats: int, min_total: float) -> tuple[float, float]:
     return best
 
 
-def _measure(n, rays, coherent_rays, threads, repeats, brute_work, c_brute) -> dict:
+def _measure(n, rays, coherent_rays, threads, repeats, brute_work, c_brute, waiter) -> dict:
     """All figures for the noisy circle of n segments (see the module docstring)."""
     orig, dirs = rays
     n_rays = len(orig)
@@ -277,7 +317,7 @@ def _measure(n, rays, coherent_rays, threads, repeats, brute_work, c_brute) -> d
     row["bvh_1t_coherent_rays_per_s"] = n_rays / _one_thread_time(cast_coherent, repeats, 0.5)
     numba.set_num_threads(threads)
     if threads > 1:
-        wall, cpu = _parallel_times(cast, repeats, 0.5)
+        wall, cpu = _parallel_times(cast, repeats, 0.5, waiter)
         row[f"bvh_{threads}t_rays_per_s"] = n_rays / wall
         row[f"bvh_{threads}t_cpu_rays_per_s"] = n_rays / cpu
     row["misses"] = int((s_bvh < 0).sum())
@@ -311,6 +351,8 @@ def run(quick: bool = False) -> dict:
     orig, dirs = random_rays(n_rays)
     order = coherent_order(orig, dirs)
     result = {"machine": machine(), "quick": quick, "n_rays": n_rays, "sizes": {}}
+    waiter = (IdleWaiter(QUICK_IDLE_BUDGET, QUICK_IDLE_PER_WAIT) if quick
+              else IdleWaiter(IDLE_BUDGET, IDLE_PER_WAIT))
 
     # compile (or load from the cache) outside the timings
     warm = scene_data(noisy_circle(16))
@@ -329,7 +371,7 @@ def run(quick: bool = False) -> dict:
                 result["c_note"] = f"the C baseline failed to build, skipped: {err}"
         for n in sizes:
             result["sizes"][n] = _measure(n, (orig, dirs), (orig[order], dirs[order]), threads,
-                                          repeats, brute_work, c_brute)
+                                          repeats, brute_work, c_brute, waiter)
 
     rows = result["sizes"]
     first = rows[sizes[0]]
@@ -352,6 +394,8 @@ def run(quick: bool = False) -> dict:
             n: r[f"bvh_{threads}t_cpu_rays_per_s"] / r["bvh_1t_rays_per_s"]
             for n, r in rows.items()}
     result["machine"]["loadavg_after"] = _loadavg()
+    result["idle_wait"] = {"seconds": waiter.waited, "idle_runs": waiter.idle,
+                           "busy_runs": waiter.busy}
     return result
 
 
@@ -372,7 +416,11 @@ def report(res: dict) -> str:
         f"rays: {res['n_rays']} from inside a noisy circle"
         + (" (quick mode)" if res["quick"] else ""),
         "",
-        "1T: CPU time of the one working thread; %dT: wall time" % threads,
+        "1T: CPU time of the one working thread; %dT: wall time" % threads
+        + (", %d of %d runs started on an idle machine (%.0f s spent waiting)"
+           % (res["idle_wait"]["idle_runs"],
+              res["idle_wait"]["idle_runs"] + res["idle_wait"]["busy_runs"],
+              res["idle_wait"]["seconds"]) if "idle_wait" in res else ""),
         f"{'segments':>9} {'nodes':>8} {'build':>9} | {'BVH 1T':>9} {'BVH %dT' % threads:>9} "
         f"{'x':>5} {'ns/ray':>7} {'coh.':>6} | {'brute 1T':>9} {'C brute':>9} {'fl/C':>5}"
         "   (Mrays/s; ns/ray at 1T, random and coherent)",

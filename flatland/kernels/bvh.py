@@ -82,11 +82,62 @@ def build_bvh(seg_a: np.ndarray, seg_b: np.ndarray) -> BVH:
                out[3][:n_nodes].copy(), out[4][:n_nodes].copy(), out[5])
 
 
+def _aligned_empty(shape, dtype, align=64):
+    """An uninitialised C-contiguous array whose data starts on an ``align``-byte boundary."""
+    dtype = np.dtype(dtype)
+    nbytes = int(np.prod(shape)) * dtype.itemsize
+    buf = np.empty(nbytes + align, dtype=np.uint8)
+    off = (-buf.ctypes.data) % align
+    return buf[off:off + nbytes].view(dtype).reshape(shape)
+
+
+def leaf_segments(bvh: BVH, seg_a: np.ndarray, seg_b: np.ndarray) -> np.ndarray:
+    """[S, 4] array of (a, b) of segment ``prims[i]``: the segments in leaf order.
+
+    A leaf's segments are then contiguous, 32 bytes each, starting on a cache line
+    boundary: testing a leaf reads one or two cache lines, instead of an index and
+    two scattered end points per segment.
+    """
+    segs = _aligned_empty((len(bvh.prims), 4), np.float64)
+    segs[:, 0:2] = seg_a[bvh.prims]
+    segs[:, 2:4] = seg_b[bvh.prims]
+    return segs
+
+
 @numba.njit(cache=True)
 def _bin_of(c, cmin, scale):
     """Bin k = floor((c - cmin) · scale), clamped to N_BINS - 1 (c = cmax lands on N_BINS)."""
     k = int((c - cmin) * scale)
     return k if k < N_BINS else N_BINS - 1
+
+
+@numba.njit(cache=True)
+def _stable_order(keys):
+    """np.argsort(keys, kind="stable"), by a bottom-up merge sort.
+
+    The same permutation (a stable sort's is unique), without compiling numba's
+    general sorting machinery, which took a third of the build's compile time.
+    """
+    n = keys.shape[0]
+    a = np.arange(n)
+    b = np.empty(n, dtype=np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i = lo
+            j = mid
+            for q in range(lo, hi):
+                if i < mid and (j >= hi or keys[a[i]] <= keys[a[j]]):
+                    b[q] = a[i]
+                    i += 1
+                else:
+                    b[q] = a[j]
+                    j += 1
+        a, b = b, a
+        width *= 2
+    return a
 
 
 @numba.njit(cache=True)
@@ -263,7 +314,7 @@ def _build(seg_a, seg_b):
                 keys = np.empty(count)
                 for i in range(count):
                     keys[i] = cen[prims[start + i], k]
-                order = np.argsort(keys, kind="mergesort")
+                order = _stable_order(keys)
                 sub = prims[start:end].copy()
                 for i in range(count):
                     prims[start + i] = sub[order[i]]

@@ -30,13 +30,18 @@ segment's extent along the ray.
 BVH traversal (layout in kernels/bvh.py): a slab test on the node boxes, ordered (the
 nearer child first; the farther one is pushed with its entry distance and skipped on
 pop once a closer hit is known), with a fixed stack of STACK_SIZE entries in the
-kernel's own stack frame.
+kernel's own stack frame.  Leaves read their segments from ``bvh_segs``, a copy of
+the end points in leaf order (bvh.leaf_segments): a leaf is one or two contiguous
+cache lines, where the index ``bvh_prims[i]`` and the scattered ``seg_a[s]``,
+``seg_b[s]`` were three dependent loads per segment (the index is read only for a
+closer hit).  :func:`visible` has its own any-hit traversal (:func:`_occluded`):
+same boxes, order and per-segment test, and it stops at the first blocker.
 
 How the kernels stay fast under numba (measured; see benchmarks/raycast.py):
 
 * :func:`intersect` is inlined into its caller and only takes the data pointers out of
-  the SceneData; the traversal sees them as ``numba.carray`` views, which carry no
-  reference count.  Passing the 30-array SceneData through a call costs ~200 machine
+  the SceneData (or a SceneRef, kernels/nrt.py); the traversal sees them as
+  ``numba.carray`` views, which carry no reference count.  Passing the 30-array SceneData through a call costs ~200 machine
   words per ray, and array variables that live across loops cost an atomic
   incref/decref pair per array per call whenever numba's reference-count pruning gives
   up — which it does, or not, depending on the shape of the caller's code.
@@ -56,6 +61,7 @@ from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
 from .bvh import STACK_SIZE
+from .nrt import SceneRef, scene_tuple
 
 # Slab test safety: γₙ = nε/(1 − nε), ε = 2⁻⁵³.  Ize ("Robust BVH ray traversal", JCGT
 # 2013) shows that enlarging the far distance by 2γ₃ makes the computed test accept
@@ -75,7 +81,10 @@ VIS_T_HI = 1.0 - 1e-9
 _GEOMETRY_FIELDS = (("bvh_min", types.float64, 2), ("bvh_max", types.float64, 2),
                     ("bvh_left", types.int64, 1), ("bvh_start", types.int64, 1),
                     ("bvh_count", types.int64, 1), ("bvh_prims", types.int64, 1),
-                    ("seg_a", types.float64, 2), ("seg_b", types.float64, 2))
+                    ("bvh_segs", types.float64, 2), ("seg_a", types.float64, 2),
+                    ("seg_b", types.float64, 2))
+(G_MIN, G_MAX, G_LEFT, G_START, G_COUNT, G_PRIMS, G_SEGS, G_SEG_A, G_SEG_B, G_N_NODES,
+ G_N_SEG) = range(len(_GEOMETRY_FIELDS) + 2)
 _ROW = 16  # bytes per row of an [N, 2] float64 array (C-contiguous)
 
 
@@ -89,12 +98,11 @@ def _geometry_pointers(typingctx, sd):
     Reads the addresses out of the SceneData value without creating array references,
     so no reference counting happens, whatever the caller's code looks like.
     """
-    if not isinstance(sd, types.BaseNamedTuple):
-        raise TypingError("expected a SceneData")
+    tt = sd.tuple_type if isinstance(sd, SceneRef) else sd
     index = {}
     for name, dtype, ndim in _GEOMETRY_FIELDS:
-        i = sd.fields.index(name)
-        ty = sd.types[i]
+        i = tt.fields.index(name)
+        ty = tt.types[i]
         if not (isinstance(ty, types.Array) and ty.dtype == dtype and ty.ndim == ndim
                 and ty.layout == "C"):
             raise TypingError(f"SceneData.{name} must be a C-contiguous {ndim}D {dtype} array, "
@@ -103,10 +111,12 @@ def _geometry_pointers(typingctx, sd):
     ret = types.UniTuple(types.intp, len(_GEOMETRY_FIELDS) + 2)
 
     def codegen(context, builder, sig, args):
+        _, value = scene_tuple(context, builder, sig.args[0], args[0])
+
         def array(name):
             i = index[name]
-            return context.make_array(sd.types[i])(context, builder,
-                                                   builder.extract_value(args[0], i))
+            return context.make_array(tt.types[i])(context, builder,
+                                                   builder.extract_value(value, i))
         out = [builder.ptrtoint(array(name).data, cgutils.intp_t)
                for name, _, _ in _GEOMETRY_FIELDS]
         out.append(builder.extract_value(array("bvh_left").shape, 0))
@@ -275,16 +285,15 @@ def intersect(sd, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
 @numba.njit(cache=True, error_model="numpy")
 def _intersect(g, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
     """:func:`intersect` on the arrays whose addresses ``g`` holds (_geometry_pointers)."""
-    n_nodes = g[8]
-    n_seg = g[9]
-    bvh_min = numba.carray(_f64_ptr(g[0]), (n_nodes, 2))
-    bvh_max = numba.carray(_f64_ptr(g[1]), (n_nodes, 2))
-    bvh_left = numba.carray(_i64_ptr(g[2]), n_nodes)
-    bvh_start = numba.carray(_i64_ptr(g[3]), n_nodes)
-    bvh_count = numba.carray(_i64_ptr(g[4]), n_nodes)
-    bvh_prims = numba.carray(_i64_ptr(g[5]), n_seg)
-    seg_a = numba.carray(_f64_ptr(g[6]), (n_seg, 2))
-    seg_b = numba.carray(_f64_ptr(g[7]), (n_seg, 2))
+    n_nodes = g[G_N_NODES]
+    n_seg = g[G_N_SEG]
+    bvh_min = numba.carray(_f64_ptr(g[G_MIN]), (n_nodes, 2))
+    bvh_max = numba.carray(_f64_ptr(g[G_MAX]), (n_nodes, 2))
+    bvh_left = numba.carray(_i64_ptr(g[G_LEFT]), n_nodes)
+    bvh_start = numba.carray(_i64_ptr(g[G_START]), n_nodes)
+    bvh_count = numba.carray(_i64_ptr(g[G_COUNT]), n_nodes)
+    bvh_prims = numba.carray(_i64_ptr(g[G_PRIMS]), n_seg)
+    segs = numba.carray(_f64_ptr(g[G_SEGS]), (n_seg, 4))
 
     dd = dx * dx + dy * dy
     idx = _inv(dx)
@@ -310,10 +319,10 @@ def _intersect(g, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
         if left < 0:
             start = bvh_start[node]
             for i in range(start, start + bvh_count[node]):
-                s = bvh_prims[i]
-                t = ray_segment(seg_a[s, 0], seg_a[s, 1], seg_b[s, 0], seg_b[s, 1],
+                t = ray_segment(segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3],
                                 ox, oy, dx, dy, dd)
                 if _unlikely(t < best_t):
+                    s = bvh_prims[i]
                     if t > tmin and s != skip0 and s != skip1:
                         best_t = t
                         best_seg = s
@@ -324,12 +333,12 @@ def _intersect(g, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
             right_left = bvh_left[right]
             # the grandchildren's boxes, for the next level (a leaf's -1 gives an
             # address just before the arrays: prefetching it is harmless)
-            _prefetch(g[0] + _ROW * left_left)
-            _prefetch(g[1] + _ROW * left_left)
-            _prefetch(g[0] + _ROW * right_left)
-            _prefetch(g[1] + _ROW * right_left)
-            _prefetch(g[2] + 8 * left_left)
-            _prefetch(g[2] + 8 * right_left)
+            _prefetch(g[G_MIN] + _ROW * left_left)
+            _prefetch(g[G_MAX] + _ROW * left_left)
+            _prefetch(g[G_MIN] + _ROW * right_left)
+            _prefetch(g[G_MAX] + _ROW * right_left)
+            _prefetch(g[G_LEFT] + 8 * left_left)
+            _prefetch(g[G_LEFT] + 8 * right_left)
             t_l = _box_entry(bvh_min[left, 0], bvh_min[left, 1], bvh_max[left, 0],
                              bvh_max[left, 1], ox, oy, idx, idy, idx_far, idy_far,
                              flip_x, flip_y, tmin, t_hi)
@@ -370,6 +379,87 @@ def _intersect(g, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
     return best_t, best_seg
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _occluded(g, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
+    """Whether a segment other than skip0 and skip1 is hit at some t, tmin < t < tmax.
+
+    Any-hit traversal for :func:`visible`: the boxes, the order (nearer child first)
+    and the per-segment test (:func:`ray_segment`) of :func:`_intersect`, so it is
+    true exactly when :func:`_intersect` would find a hit, but it stops at the first
+    blocker and, as no closer hit is looked for, keeps no distances on its stack.
+    """
+    n_nodes = g[G_N_NODES]
+    n_seg = g[G_N_SEG]
+    bvh_min = numba.carray(_f64_ptr(g[G_MIN]), (n_nodes, 2))
+    bvh_max = numba.carray(_f64_ptr(g[G_MAX]), (n_nodes, 2))
+    bvh_left = numba.carray(_i64_ptr(g[G_LEFT]), n_nodes)
+    bvh_start = numba.carray(_i64_ptr(g[G_START]), n_nodes)
+    bvh_count = numba.carray(_i64_ptr(g[G_COUNT]), n_nodes)
+    bvh_prims = numba.carray(_i64_ptr(g[G_PRIMS]), n_seg)
+    segs = numba.carray(_f64_ptr(g[G_SEGS]), (n_seg, 4))
+
+    dd = dx * dx + dy * dy
+    idx = _inv(dx)
+    idy = _inv(dy)
+    idx_far = idx * FAR_SCALE
+    idy_far = idy * FAR_SCALE
+    flip_x = idx < 0.0
+    flip_y = idy < 0.0
+    stack_node = numba.carray(_stack_int64(), STACK_SIZE)
+    t_hi = tmax + abs(tmax) * ROBUST
+    node = 0
+    left = bvh_left[0]
+    sp = 0
+    while True:
+        if left < 0:
+            start = bvh_start[node]
+            for i in range(start, start + bvh_count[node]):
+                t = ray_segment(segs[i, 0], segs[i, 1], segs[i, 2], segs[i, 3],
+                                ox, oy, dx, dy, dd)
+                if t < tmax and t > tmin:
+                    s = bvh_prims[i]
+                    if s != skip0 and s != skip1:
+                        return True
+        else:
+            right = left + 1
+            left_left = bvh_left[left]
+            right_left = bvh_left[right]
+            _prefetch(g[G_MIN] + _ROW * left_left)
+            _prefetch(g[G_MAX] + _ROW * left_left)
+            _prefetch(g[G_MIN] + _ROW * right_left)
+            _prefetch(g[G_MAX] + _ROW * right_left)
+            _prefetch(g[G_LEFT] + 8 * left_left)
+            _prefetch(g[G_LEFT] + 8 * right_left)
+            t_l = _box_entry(bvh_min[left, 0], bvh_min[left, 1], bvh_max[left, 0],
+                             bvh_max[left, 1], ox, oy, idx, idy, idx_far, idy_far,
+                             flip_x, flip_y, tmin, t_hi)
+            t_r = _box_entry(bvh_min[right, 0], bvh_min[right, 1], bvh_max[right, 0],
+                             bvh_max[right, 1], ox, oy, idx, idy, idx_far, idy_far,
+                             flip_x, flip_y, tmin, t_hi)
+            # the nearer child first: where there is a blocker, the nearer box tends
+            # to hold it
+            if t_l <= t_r:
+                if t_l < np.inf:
+                    if t_r < np.inf:
+                        stack_node[sp] = right
+                        sp += 1
+                    node = left
+                    left = left_left
+                    continue
+            else:
+                if t_l < np.inf:
+                    stack_node[sp] = left
+                    sp += 1
+                node = right
+                left = right_left
+                continue
+        if sp == 0:
+            return False
+        sp -= 1
+        node = stack_node[sp]
+        left = bvh_left[node]
+
+
 @numba.njit(cache=True, inline="always")
 def intersect_brute(sd, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
     """Closest hit like :func:`intersect`, by testing every segment (the baseline)."""
@@ -379,9 +469,9 @@ def intersect_brute(sd, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
 @numba.njit(cache=True, error_model="numpy")
 def _intersect_brute(g, ox, oy, dx, dy, tmin, tmax, skip0, skip1):
     """:func:`intersect_brute` on the arrays whose addresses ``g`` holds."""
-    n_seg = g[9]
-    seg_a = numba.carray(_f64_ptr(g[6]), (n_seg, 2))
-    seg_b = numba.carray(_f64_ptr(g[7]), (n_seg, 2))
+    n_seg = g[G_N_SEG]
+    seg_a = numba.carray(_f64_ptr(g[G_SEG_A]), (n_seg, 2))
+    seg_b = numba.carray(_f64_ptr(g[G_SEG_B]), (n_seg, 2))
     dd = dx * dx + dy * dy
     best_t = tmax
     best_seg = -1
@@ -408,10 +498,11 @@ def visible(sd, px, py, seg_p, qx, qy, seg_q):
     e.g. a point light) removes the surfaces p and q lie on; the margins, relative to
     |q − p| since d is not normalised, remove what skipping cannot: rounding in p and
     q, and the neighbouring segment when p or q sits at (or within ~1e-9 |q − p| of)
-    a polyline joint, where the neighbour is hit at t ≈ 0 or t ≈ 1.
+    a polyline joint, where the neighbour is hit at t ≈ 0 or t ≈ 1.  Any-hit
+    traversal (:func:`_occluded`): the answer is the closest-hit cast's, found sooner.
     """
-    t, _ = intersect(sd, px, py, qx - px, qy - py, VIS_T_LO, VIS_T_HI, seg_p, seg_q)
-    return t == np.inf
+    return not _occluded(_geometry_pointers(sd), px, py, qx - px, qy - py, VIS_T_LO, VIS_T_HI,
+                         seg_p, seg_q)
 
 
 @numba.njit(cache=True, inline="always")
@@ -430,7 +521,8 @@ def intersect_many(sd, orig, dirs, tmin, tmax, t_out, seg_out):
     Threads: numba's, as set by ``numba.set_num_threads``.
     """
     for i in numba.prange(orig.shape[0]):
-        t, s = intersect(sd, orig[i, 0], orig[i, 1], dirs[i, 0], dirs[i, 1], tmin, tmax, -1, -1)
+        t, s = intersect(sd, orig[i, 0], orig[i, 1], dirs[i, 0], dirs[i, 1], tmin, tmax,
+                         np.int64(-1), np.int64(-1))
         t_out[i] = t
         seg_out[i] = s
 
@@ -440,6 +532,6 @@ def intersect_brute_many(sd, orig, dirs, tmin, tmax, t_out, seg_out):
     """:func:`intersect_many` by :func:`intersect_brute`."""
     for i in numba.prange(orig.shape[0]):
         t, s = intersect_brute(sd, orig[i, 0], orig[i, 1], dirs[i, 0], dirs[i, 1], tmin, tmax,
-                               -1, -1)
+                               np.int64(-1), np.int64(-1))
         t_out[i] = t
         seg_out[i] = s

@@ -13,9 +13,14 @@ Neighbouring techniques differ in one vertex only:
     p_{s+1} / p_s = p→(x_s) / p←(x_s).                                    (1)
 
 So, from the 2(k+1) numbers p→, p← of the path, every p_{s'}/p_s follows by a
-running product along the path (pbrt's and SmallVCM's idea; here in logarithms,
-so that no product can overflow or underflow and no 0/0 can arise: a zero pdf
-is log 0 = −∞, a technique with zero probability).  The sub-paths record p→ and
+running product along the path (pbrt's and SmallVCM's idea).  The products are
+taken as they are while every ratio stays within 10^±290 and every term of the
+heuristic's sum within 10^±150, which no product, square or sum can overflow or
+underflow (:func:`linear_weight`: balance and power-2, the defaults); a path that
+leaves these ranges, and the other heuristics, take logarithms, where nothing
+can overflow at all (a zero pdf is log 0 = −∞, a technique with zero
+probability).  Either way a zero pdf ends the running product (no 0/0 can arise),
+and the two agree to rounding (tests/test_mis.py).  The sub-paths record p→ and
 p← at their vertices (subpath.py); the four values that depend on the connection
 — p←(y_{s−1}), p←(y_{s−2}), p→(z_{t−1}), p→(z_{t−2}) — are computed when
 connecting.
@@ -233,16 +238,88 @@ def _reverse_through(sd, vf, vi, v, ax, ay):
     return pd * reverse_cos(sd, vf, vi, v - 1, ux, uy) / dist
 
 
+# The linear fast path of mis_weight keeps every running ratio p_{s'}/p_s within
+# [1/RATIO_RANGE, RATIO_RANGE] and every term n_{s'} p_{s'} / (n_s p_s) within
+# [1/TERM_RANGE, TERM_RANGE], so that no product, square or sum can overflow,
+# underflow or lose precision; a path that leaves these ranges is weighted by logs.
+RATIO_RANGE = 1e290
+TERM_RANGE = 1e150
+
+
+@numba.njit(cache=True)
+def _can_sample(delta, k, sp, x0_point, xk_pinhole):
+    """The flags part of "technique sp can sample this path" (see the module doc)."""
+    if sp == 0:
+        return not x0_point
+    if sp == k + 1:
+        return not xk_pinhole
+    return delta[sp - 1] == 0 and delta[sp] == 0
+
+
+@numba.njit(cache=True)
+def linear_weight(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, squared, n_pixels):
+    """Balance (or, ``squared``, power-2) weight of technique s by products of the ratios (1).
+
+    The same sums as :func:`technique_log_pdfs` and :func:`weight_from_log_pdfs`, in
+    plain products instead of logarithms (no log or exp per technique; as accurate:
+    a product of k ratios is within k ulps).  A zero pdf ends the product exactly as
+    log 0 = −∞ does.  Returns −1 when a ratio or a term leaves its safe range
+    (RATIO_RANGE, TERM_RANGE): the caller then takes the logarithmic path.
+    """
+    if not (_can_sample(delta, k, s, x0_point, xk_pinhole) and enabled[s]):
+        return 0.0
+    own_n = n_pixels if k + 1 - s <= 1 else 1.0
+    total = 1.0  # technique s itself
+    # s' > s: p_{s'} = p_{s'-1} p→(x_{s'-1}) / p←(x_{s'-1})
+    r = 1.0
+    for sp in range(s + 1, k + 2):
+        num = pf[sp - 1]
+        den = pr[sp - 1]
+        if not (num > 0.0 and den > 0.0):
+            break  # p_{s'} = 0 for this s' and (as with logs) every one beyond it
+        r = r * num / den
+        if not (r > 1.0 / RATIO_RANGE and r < RATIO_RANGE):
+            return -1.0
+        if enabled[sp] and _can_sample(delta, k, sp, x0_point, xk_pinhole):
+            x = r * (n_pixels if k + 1 - sp <= 1 else 1.0) / own_n
+            if not (x > 1.0 / TERM_RANGE and x < TERM_RANGE):
+                return -1.0
+            total += x * x if squared else x
+    # s' < s: p_{s'} = p_{s'+1} p←(x_{s'}) / p→(x_{s'})
+    r = 1.0
+    for sp in range(s - 1, -1, -1):
+        num = pr[sp]
+        den = pf[sp]
+        if not (num > 0.0 and den > 0.0):
+            break
+        r = r * num / den
+        if not (r > 1.0 / RATIO_RANGE and r < RATIO_RANGE):
+            return -1.0
+        if enabled[sp] and _can_sample(delta, k, sp, x0_point, xk_pinhole):
+            x = r * (n_pixels if k + 1 - sp <= 1 else 1.0) / own_n
+            if not (x > 1.0 / TERM_RANGE and x < TERM_RANGE):
+                return -1.0
+            total += x * x if squared else x
+    return 1.0 / total
+
+
 @numba.njit(cache=True)
 def mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, pf, pr, delta, logp, valid):
     """MIS weight of technique s for the path it built from these sub-paths.
 
     ``enabled[s']``: the techniques in use.  ``pf``, ``pr``, ``delta``, ``logp``,
-    ``valid`` are scratch arrays of length ≥ k+2.
+    ``valid`` are scratch arrays of length ≥ k+2.  The balance and power-2 heuristics
+    (the defaults) take :func:`linear_weight`, the others and paths whose pdf ratios
+    span more than ~10^±150 the logarithms.
     """
     if heuristic == NONE:
         return 1.0
     x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    if heuristic == BALANCE or (heuristic == POWER and beta == 2.0):
+        w = linear_weight(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled,
+                          heuristic == POWER, float(sd.cam_pixels))
+        if w >= 0.0:
+            return w
     technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid)
     return weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, sd.cam_pixels)
 

@@ -54,6 +54,7 @@ class SceneData(NamedTuple):
     bvh_start: np.ndarray    # [N] first entry in bvh_prims (leaves)
     bvh_count: np.ndarray    # [N] number of segments (leaves)
     bvh_prims: np.ndarray    # [S] segment indices in leaf order
+    bvh_segs: np.ndarray     # [S, 4] (a, b) of segment bvh_prims[i]: leaf order (bvh.leaf_segments)
     # camera
     cam_type: int
     cam_pos: np.ndarray      # [2] pinhole / lens centre c

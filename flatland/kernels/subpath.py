@@ -52,6 +52,9 @@ NI = 5
 CAMERA_VERTEX = 0
 LIGHT_VERTEX = 1
 SURFACE_VERTEX = 2
+# Constants passed as arguments go through np.int64(…): numba would otherwise compile
+# the callee once for each literal value (Literal[int](0), Literal[int](1), …).
+NO_SEGMENT = np.int64(-1)
 # lens records (t = 0)
 L_VALUE, L_X, L_Y, L_PDF_FWD = range(4)
 NL = 4
@@ -105,7 +108,7 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode,
     while n < max_vertices:
         p = n - 1
         ox, oy = vf[p, F_PX], vf[p, F_PY]
-        t, seg = intersect(sd, ox, oy, wx, wy, 0.0, math.inf, vi[p, I_SEG], -1)
+        t, seg = intersect(sd, ox, oy, wx, wy, 0.0, math.inf, vi[p, I_SEG], NO_SEGMENT)
         if record_lens:
             tl, lx, ly = intersect_lens(sd, ox, oy, wx, wy)
             if tl < t:
@@ -182,7 +185,7 @@ def light_subpath(sd, state, max_vertices, vf, vi, lf, li):
     beta = vf[0, F_BETA] * emitted(sd, light, nx, ny, wx, wy) \
         * light_cos(sd, light, nx, ny, wx, wy) / pdf_dir
     return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, beta, pdf_dir,
-                       IMPORTANCE, lf, li)
+                       np.int64(IMPORTANCE), lf, li)
 
 
 @numba.njit(cache=True)
@@ -209,4 +212,4 @@ def camera_subpath(sd, pixel, state, max_vertices, vf, vi, lf, li):
     vi[0, I_DELTA] = 0
     vi[0, I_LIGHT] = -1
     return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, 1.0, pdf_dir,
-                       RADIANCE, lf, li)
+                       np.int64(RADIANCE), lf, li)
