@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import importlib
 import json
-import math
 import sys
 import time
 from dataclasses import dataclass
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import SceneError
+from .output import jsonable as _jsonable
 
 
 @dataclass(frozen=True)
@@ -132,25 +132,6 @@ CAPTIONS = {
 def _module_doc(mod) -> str:
     doc = (mod.__doc__ or "").strip().split("\n\n")[0]
     return " ".join(doc.split())
-
-
-def _jsonable(x):
-    """numpy → Python, non-finite floats → None (JSON has no inf or nan), paths → str."""
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.bool_, bool)):
-        return bool(x)
-    if isinstance(x, (np.integer, int)):
-        return int(x)
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(float(x)) else None
-    if isinstance(x, Path):
-        return str(x)
-    return x
 
 
 def _load(fm: FigureModule):

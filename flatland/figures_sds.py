@@ -47,7 +47,7 @@ from PIL import Image, ImageDraw
 
 from .output import BACKGROUND, INK, MUTED, font, srgb
 from .scene import Camera, PointLight, Scene, compile_scene
-from .output import paragraph as _paragraph, wrap_text as _wrap
+from .output import jsonable as _jsonable, paragraph as _paragraph
 
 #: the length of L S D S E: x_0 (light) x_1 (water) x_2 (bottom) x_3 (water) x_4 (eye)
 CAUSTIC_LENGTH = 4
@@ -1159,18 +1159,3 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
     return {"files": files, "data": _jsonable(data)}
 
 
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if math.isfinite(v) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    return x

@@ -9,6 +9,7 @@ with the standard transfer curve; values above white are clipped, negative value
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -28,6 +29,25 @@ def font(size: int, bold: bool = False) -> ImageFont.FreeTypeFont:
     path = font_manager.findfont(font_manager.FontProperties(
         family="DejaVu Sans", weight="bold" if bold else "normal"))
     return ImageFont.truetype(path, size)
+
+
+def jsonable(x):
+    """numpy → Python, non-finite floats → None (JSON has no inf or nan), paths → str."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
 
 
 def wrap_text(text: str, f, width: float) -> list[str]:
