@@ -6,8 +6,8 @@ x_0 belongs to), this computes for every technique s' the path pdf
     p_{s'}(x̄) = ∏_{i<s'} p→(x_i) · ∏_{i≥s'} p←(x_i)
 
 directly, each factor evaluated afresh from the geometry with the same elementary
-pdfs the samplers use (``bsdf_pdf``, ``light_pdf_pos``, ``light_pdf_dir``,
-``camera_pdf_pos``, ``camera_pdf_dir``; a delta vertex's event probability times
+pdfs the samplers use (``bsdf_pdf``, ``light_pdf_area``, ``light_pdf_angle``,
+``camera_pdf_area``, ``camera_pdf_angle``; a delta vertex's event probability times
 ``delta_measure``), then the weights straight from their definitions.  No ratios,
 no recorded sub-path data: it shares nothing with the fast bookkeeping in
 ``kernels/mis.py`` but the elementary pdfs, so the tests can hold one against the
@@ -21,8 +21,8 @@ import math
 import numpy as np
 
 from .kernels.bsdf import bsdf_pdf, delta_measure, delta_pdf_rev, is_delta
-from .kernels.camera import camera_pdf_dir, camera_pdf_pos
-from .kernels.lights import light_pdf_dir, light_pdf_pos
+from .kernels.camera import camera_pdf_angle, camera_pdf_area
+from .kernels.lights import light_pdf_angle, light_pdf_area
 from .kernels.mis import BALANCE, MAXIMUM, NONE, POWER, UNIFORM
 from .kernels.scenedata import POINT_LIGHT, THIN_LENS
 
@@ -82,11 +82,11 @@ class PathPdfs:
         """p→(x_i): x_i sampled from x_{i−1} by a walk that started at the light."""
         sd = self.sd
         if i == 0:
-            return light_pdf_pos(sd, self.light)
+            return light_pdf_area(sd, self.light)
         w, r = _unit(self.pos[i - 1], self.pos[i])
         if i == 1:
             n = self.normal(0)
-            pd = light_pdf_dir(sd, self.light, n[0], n[1], w[0], w[1])
+            pd = light_pdf_angle(sd, self.light, n[0], n[1], w[0], w[1])
         else:
             pd = self._scatter_pdf(i - 1, i - 2, i)
         return pd * self.arrival_cos(i, w) / r
@@ -96,10 +96,10 @@ class PathPdfs:
         sd = self.sd
         k = self.k
         if i == k:
-            return camera_pdf_pos(sd)
+            return camera_pdf_area(sd)
         w, r = _unit(self.pos[i + 1], self.pos[i])
         if i == k - 1:
-            pd = camera_pdf_dir(sd, w[0], w[1])
+            pd = camera_pdf_angle(sd, w[0], w[1])
         else:
             pd = self._scatter_pdf(i + 1, i + 2, i)
         return pd * self.arrival_cos(i, w) / r

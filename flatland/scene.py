@@ -370,5 +370,5 @@ def compile_scene(scene: Scene):
         cam_tan_half=float(cam.tan_half), cam_pixels=int(cam.pixels),
         cam_du=float(cam.pixel_width), cam_aperture=float(cam.aperture) if thin else 0.0,
         cam_focus=float(cam.focus_distance) if thin else 1.0,
-        eps=1e-9 * max(size, 1e-300), scene_size=size,
+        scene_size=size,
     )

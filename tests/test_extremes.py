@@ -177,7 +177,7 @@ def subpaths_from_path(sd, X, seg, light, s, path):
         if prev is not None:
             w = (X[prev] - X[i]) / np.linalg.norm(X[prev] - X[i])
             vf[row, sp.F_WX], vf[row, sp.F_WY] = w
-        vf[row, sp.F_PDF_FWD], vf[row, sp.F_PDF_REV] = pdf_fwd, pdf_rev
+        vf[row, sp.F_PDF_AREA_FWD], vf[row, sp.F_PDF_AREA_REV] = pdf_fwd, pdf_rev
         vi[row, sp.I_KIND] = kind
         vi[row, sp.I_SEG] = seg[i]
         vi[row, sp.I_MAT] = sd.seg_mat[seg[i]] if seg[i] >= 0 else -1

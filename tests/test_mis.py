@@ -4,13 +4,17 @@ For random paths sampled in every built-in scene (and the reference scenes), for
 every heuristic, the fast weights (ratios of recorded pdfs along the path,
 kernels/mis.py) must equal the weights computed from scratch from p_s(x̄) for
 every technique (flatland.mis_reference) to 1e-9, and sum to 1 over the
-techniques that can sample the path.
+techniques that can sample the path.  Two more rooms put emission on every
+material kind (diffuse, mirror, dielectric, glossy) beside a point light, seen by a
+pinhole and by a thin lens: paths that start on a specular emitter are where the
+fast bookkeeping once disagreed with the reference.
 """
 
 import numpy as np
 import pytest
 
-from flatland import builtin_names, compile_scene, load_scene
+from flatland import (Camera, Material, PointLight, Scene, Shape, builtin_names, compile_scene,
+                      load_scene)
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import HEURISTICS, NONE
 from flatland.mis_reference import PathPdfs, reference_weights
@@ -19,6 +23,29 @@ from flatland.reference import scenes as ref_scenes
 SCENES = {name: load_scene(name).with_camera(pixels=8) for name in builtin_names()}
 SCENES.update({"point_light_floor": ref_scenes.point_light_floor(), "light_two_walls": ref_scenes.light_two_walls(),
                "mirror_lamp": ref_scenes.mirror_lamp()})
+
+
+def emitting_materials_room(camera: Camera) -> Scene:
+    """A room whose walls, a glass block and a glossy fin all emit, and a point light."""
+    mats = {"wall": Material("wall", albedo=0.5, emission=0.4),
+            "mirror": Material("mirror", type="mirror", reflectance=0.8, emission=1.0),
+            "glass": Material("glass", type="dielectric", ior=1.5, emission=0.7),
+            "glossy": Material("glossy", type="glossy", albedo=0.7, exponent=30.0, emission=0.8,
+                               emission_side="front")}
+    room = Shape(points=[[-1, -1], [1, -1], [1, 1], [-1, 1]], closed=True,
+                 materials=["wall", "mirror", "glossy", "mirror"], name="room")
+    glass = Shape(points=[[0.1, -0.2], [0.5, -0.2], [0.5, 0.2], [0.1, 0.2]], closed=True,
+                  materials="glass", name="glass block")
+    fin = Shape(points=[[-0.6, 0.5], [-0.2, 0.7]], materials="glossy", name="fin")
+    return Scene(camera=camera, materials=mats, shapes=[room, glass, fin],
+                 lights=[PointLight(position=(-0.3, 0.1), intensity=0.5)], name="emitting materials")
+
+
+SCENES["emitting_pinhole"] = emitting_materials_room(
+    Camera(position=(-0.6, -0.7), look_at=(0.4, 0.3), fov=100, pixels=8))
+SCENES["emitting_thin_lens"] = emitting_materials_room(
+    Camera(position=(-0.6, -0.7), look_at=(0.4, 0.3), fov=100, pixels=8, type="thin_lens",
+           aperture=0.2, focus_distance=0.9))
 
 
 @pytest.mark.parametrize("name", list(SCENES))

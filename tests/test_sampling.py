@@ -234,16 +234,16 @@ def test_dielectric_snell_fresnel_and_weights(name, eta_front, eta_back, side, t
 
 
 def test_point_light_direction_is_uniform():
-    light, x, y, pdf_pos, ang, pdf_dir = dg.sample_light_batch(SD, 4, N)
+    light, x, y, pdf_area, ang, pdf_angle = dg.sample_light_batch(SD, 4, N)
     point = light == 0
     assert SD.light_type[0] == 0
     res = chi2_angle_test(ang[point], lambda a: np.full(np.shape(a), 1 / (2 * math.pi)), point.sum())
     assert res.p_value > P_MIN, res
-    assert np.allclose(pdf_dir[point], 1 / (2 * math.pi))
+    assert np.allclose(pdf_angle[point], 1 / (2 * math.pi))
 
 
 def test_lights_are_chosen_by_power_and_points_uniformly():
-    light, x, y, pdf_pos, ang, pdf_dir = dg.sample_light_batch(SD, 5, N)
+    light, x, y, pdf_area, ang, pdf_angle = dg.sample_light_batch(SD, 5, N)
     counts = np.bincount(light, minlength=len(SD.light_prob))
     from flatland.testing import chi2_counts
     res = chi2_counts(counts.astype(float), N * SD.light_prob)
@@ -257,12 +257,12 @@ def test_lights_are_chosen_by_power_and_points_uniformly():
         u = (x[sel] - SD.seg_a[seg, 0]) / 0.5
         hist, _ = np.histogram(u, bins=20, range=(0, 1))
         assert chi2_counts(hist.astype(float), np.full(20, sel.sum() / 20)).p_value > P_MIN
-        assert np.allclose(pdf_pos[sel], SD.light_prob[l] / 0.5)
+        assert np.allclose(pdf_area[sel], SD.light_prob[l] / 0.5)
 
 
 @pytest.mark.parametrize("light,sides", [(1, 2), (2, 1)])
 def test_segment_light_direction_matches_pdf(light, sides):
-    lights, x, y, pdf_pos, ang, pdf_dir = dg.sample_light_batch(SD, 6, N)
+    lights, x, y, pdf_area, ang, pdf_angle = dg.sample_light_batch(SD, 6, N)
     sel = lights == light
     n_phi = math.atan2(SD.seg_n[SD.light_seg[light], 1], SD.seg_n[SD.light_seg[light], 0])
 
@@ -273,7 +273,7 @@ def test_segment_light_direction_matches_pdf(light, sides):
 
     res = chi2_angle_test(ang[sel], p, sel.sum())
     assert res.p_value > P_MIN, res
-    assert np.allclose(pdf_dir[sel], p(ang[sel]))
+    assert np.allclose(pdf_angle[sel], p(ang[sel]))
 
 
 @pytest.mark.parametrize("camera", [
@@ -285,7 +285,7 @@ def test_camera_rays_match_pdf_and_importance(camera):
     sd = compile_scene(replace(SCENE, camera=camera))
     from flatland.kernels.camera import camera_importance
     for pixel in [0, camera.pixels // 2, camera.pixels - 1]:
-        ox, oy, ang, pdf_pos, pdf_dir = dg.sample_camera_batch(sd, pixel, 8, 100_000)
+        ox, oy, ang, pdf_area, pdf_angle = dg.sample_camera_batch(sd, pixel, 8, 100_000)
         d_phi = math.atan2(sd.cam_dir[1], sd.cam_dir[0])
         rel = wrap(ang - d_phi)
         lo, hi = rel.min() - 0.01, rel.max() + 0.01
@@ -307,11 +307,11 @@ def test_camera_rays_match_pdf_and_importance(camera):
             hist, _ = np.histogram(v, bins=20, range=(-0.1, 0.1))
             from flatland.testing import chi2_counts
             assert chi2_counts(hist.astype(float), np.full(20, len(v) / 20)).p_value > P_MIN
-            assert np.allclose(pdf_pos, 1 / camera.aperture)
+            assert np.allclose(pdf_area, 1 / camera.aperture)
         # every sampled ray maps back to its pixel, with W_e cos θ / (p_A p_σ) = 1
         for i in range(0, 100_000, 997):
             wx, wy = math.cos(ang[i]), math.sin(ang[i])
             we, pix = camera_importance(sd, ox[i], oy[i], wx, wy)
             cos = wx * sd.cam_dir[0] + wy * sd.cam_dir[1]
             assert pix == pixel
-            assert we * cos / (pdf_pos[i] * pdf_dir[i]) == pytest.approx(1.0, rel=1e-12)
+            assert we * cos / (pdf_area[i] * pdf_angle[i]) == pytest.approx(1.0, rel=1e-12)

@@ -37,7 +37,7 @@ def lens_area(sd):
 
 
 @numba.njit(cache=True)
-def camera_pdf_pos(sd):
+def camera_pdf_area(sd):
     """p_A of the camera vertex: 1/a on the lens; 1 (a delta) for a pinhole."""
     return 1.0 / lens_area(sd)
 
@@ -54,9 +54,9 @@ def sample_lens_point(sd, state):
 
 @numba.njit(cache=True)
 def camera_sample_ray(sd, pixel, state):
-    """A camera ray through ``pixel``.  Returns (ox, oy, wx, wy, pdf_pos, pdf_dir).
+    """A camera ray through ``pixel``.  Returns (ox, oy, wx, wy, pdf_area, pdf_angle).
 
-    pdf_dir = 1/(Δu cos²θ) is the plane-angle density of the direction.
+    pdf_angle = 1/(Δu cos²θ) is the plane-angle density of the direction.
     """
     dx, dy = sd.cam_dir[0], sd.cam_dir[1]
     rx, ry = sd.cam_right[0], sd.cam_right[1]
@@ -73,7 +73,7 @@ def camera_sample_ray(sd, pixel, state):
     wx /= norm
     wy /= norm
     cos = wx * dx + wy * dy
-    return ox, oy, wx, wy, camera_pdf_pos(sd), 1.0 / (sd.cam_du * cos * cos)
+    return ox, oy, wx, wy, camera_pdf_area(sd), 1.0 / (sd.cam_du * cos * cos)
 
 
 @numba.njit(cache=True)
@@ -97,7 +97,7 @@ def camera_importance(sd, lx, ly, wx, wy):
 
 
 @numba.njit(cache=True)
-def camera_pdf_dir(sd, wx, wy):
+def camera_pdf_angle(sd, wx, wy):
     """p_σ(w) = 1/(Δu cos²θ) of a camera ray in direction w, 0 behind the camera."""
     c = wx * sd.cam_dir[0] + wy * sd.cam_dir[1]
     if c <= 0.0:

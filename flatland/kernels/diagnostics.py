@@ -52,13 +52,13 @@ def bsdf_batch(sd, m, nx, ny, wox, woy, angles):
 
 @numba.njit(cache=True)
 def sample_light_batch(sd, seed, n):
-    """n light samples: (light, x, y, pdf_pos, angle, pdf_dir) arrays."""
+    """n light samples: (light, x, y, pdf_area, angle, pdf_angle) arrays."""
     light = np.zeros(n, dtype=np.int64)
     x = np.zeros(n)
     y = np.zeros(n)
-    pdf_pos = np.zeros(n)
+    pdf_area = np.zeros(n)
     angle = np.zeros(n)
-    pdf_dir = np.zeros(n)
+    pdf_angle = np.zeros(n)
     state = np.zeros(1, dtype=np.uint64)
     for i in range(n):
         seed_stream(state, seed, i, 2)
@@ -67,20 +67,20 @@ def sample_light_batch(sd, seed, n):
         light[i] = l
         x[i] = px
         y[i] = py
-        pdf_pos[i] = pp
+        pdf_area[i] = pp
         angle[i] = math.atan2(wy, wx)
-        pdf_dir[i] = pd
-    return light, x, y, pdf_pos, angle, pdf_dir
+        pdf_angle[i] = pd
+    return light, x, y, pdf_area, angle, pdf_angle
 
 
 @numba.njit(cache=True)
 def sample_camera_batch(sd, pixel, seed, n):
-    """n camera rays through ``pixel``: (ox, oy, angle, pdf_pos, pdf_dir) arrays."""
+    """n camera rays through ``pixel``: (ox, oy, angle, pdf_area, pdf_angle) arrays."""
     ox = np.zeros(n)
     oy = np.zeros(n)
     angle = np.zeros(n)
-    pdf_pos = np.zeros(n)
-    pdf_dir = np.zeros(n)
+    pdf_area = np.zeros(n)
+    pdf_angle = np.zeros(n)
     state = np.zeros(1, dtype=np.uint64)
     for i in range(n):
         seed_stream(state, seed, i, 3)
@@ -88,9 +88,9 @@ def sample_camera_batch(sd, pixel, seed, n):
         ox[i] = x
         oy[i] = y
         angle[i] = math.atan2(wy, wx)
-        pdf_pos[i] = pp
-        pdf_dir[i] = pd
-    return ox, oy, angle, pdf_pos, pdf_dir
+        pdf_area[i] = pp
+        pdf_angle[i] = pd
+    return ox, oy, angle, pdf_area, pdf_angle
 
 
 @numba.njit(cache=True)

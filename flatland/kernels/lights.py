@@ -39,7 +39,7 @@ def choose_light(sd, u):
 
 
 @numba.njit(cache=True)
-def light_pdf_pos(sd, light):
+def light_pdf_area(sd, light):
     """p_A(x_0) of choosing this light and the point on it (m⁻¹; point light: probability)."""
     if sd.light_type[light] == POINT_LIGHT:
         return sd.light_prob[light]
@@ -48,7 +48,7 @@ def light_pdf_pos(sd, light):
 
 @numba.njit(cache=True)
 def sample_light_point(sd, state):
-    """Choose a light and a point on it.  Returns (light, x, y, seg, nx, ny, pdf_pos)."""
+    """Choose a light and a point on it.  Returns (light, x, y, seg, nx, ny, pdf_area)."""
     light = choose_light(sd, uniform(state))
     if sd.light_type[light] == POINT_LIGHT:
         return (light, sd.light_pos[light, 0], sd.light_pos[light, 1], -1, 0.0, 0.0,
@@ -57,7 +57,7 @@ def sample_light_point(sd, state):
     u = uniform(state)
     x = sd.seg_a[seg, 0] + u * (sd.seg_b[seg, 0] - sd.seg_a[seg, 0])
     y = sd.seg_a[seg, 1] + u * (sd.seg_b[seg, 1] - sd.seg_a[seg, 1])
-    return light, x, y, seg, sd.seg_n[seg, 0], sd.seg_n[seg, 1], light_pdf_pos(sd, light)
+    return light, x, y, seg, sd.seg_n[seg, 0], sd.seg_n[seg, 1], light_pdf_area(sd, light)
 
 
 @numba.njit(cache=True)
@@ -93,7 +93,7 @@ def light_cos(sd, light, nx, ny, wx, wy):
 
 
 @numba.njit(cache=True)
-def light_pdf_dir(sd, light, nx, ny, wx, wy):
+def light_pdf_angle(sd, light, nx, ny, wx, wy):
     """p_σ(w) in rad⁻¹ of the emitted direction, given the point on the light."""
     if sd.light_type[light] == POINT_LIGHT:
         return 0.5 / math.pi
@@ -106,7 +106,7 @@ def light_pdf_dir(sd, light, nx, ny, wx, wy):
 
 @numba.njit(cache=True)
 def sample_light_direction(sd, light, nx, ny, state):
-    """Emitted direction.  Returns (wx, wy, pdf_dir) with pdf_dir = light_pdf_dir."""
+    """Emitted direction.  Returns (wx, wy, pdf_angle) with pdf_angle = light_pdf_angle."""
     if sd.light_type[light] == POINT_LIGHT:
         phi = 2.0 * math.pi * uniform(state)
         return math.cos(phi), math.sin(phi), 0.5 / math.pi

@@ -25,18 +25,16 @@ p← at their vertices (subpath.py); the four values that depend on the connecti
 — p←(y_{s−1}), p←(y_{s−2}), p→(z_{t−1}), p→(z_{t−2}) — are computed when
 connecting.
 
-Which techniques can sample x̄ at all is decided by flags, never by a zero pdf:
-technique s' (connection x_{s'−1} x_{s'}) needs both end points to be non-delta;
-s' = 0 needs x_0 on an area light (not a point light); s' = k+1 needs a lens
-(not a pinhole).  A delta vertex elsewhere on the path is no obstacle: its
-forward and reverse "pdfs" (discrete probability × η|cos θ|, see
-bsdf.delta_measure) appear once in the numerator and once in the denominator of
-every ratio that crosses it.
+Which techniques can sample x̄ at all is decided by flags, never by a zero pdf,
+and by one rule, ``technique.path_obstacle``: s' = 0 needs x_0 on an area light,
+s' = k+1 a lens, any other s' a connection x_{s'−1} x_{s'} whose ends scatter
+smoothly.  A delta vertex elsewhere on the path is no obstacle: its forward and
+reverse "pdfs" (discrete probability × η|cos θ|, see bsdf.delta_measure) appear
+once in the numerator and once in the denominator of every ratio that crosses it.
 
-Sample counts.  Techniques with t ≥ 2 (and s = 0) spend one sample per pixel
-sample; light tracing (t = 1) and t = 0 spend theirs over the whole image, P of
-them per pixel sample, landing in any pixel.  The heuristics therefore compare
-n_s p_s with n_s = P for t ≤ 1 and 1 otherwise (Veach's multi-sample model):
+Sample counts (``technique.sample_count``).  Light tracing (t = 1) and t = 0 land
+anywhere in the image and spend P samples per pixel sample, the others one, so the
+heuristics compare n_s p_s (Veach's multi-sample model):
 
     balance  w_s = n_s p_s / Σ n_i p_i
     power    w_s = (n_s p_s)^β / Σ (n_i p_i)^β
@@ -51,12 +49,14 @@ import numba
 import numpy as np
 
 from .bsdf import bsdf_pdf
-from .camera import camera_pdf_dir, camera_pdf_pos
-from .lights import light_pdf_dir, light_pdf_pos
+from .camera import camera_pdf_angle, camera_pdf_area
+from .lights import light_pdf_angle, light_pdf_area
 from .scenedata import POINT_LIGHT, THIN_LENS
-from .subpath import (F_NX, F_NY, F_PDF_FWD, F_PDF_REV, F_PX, F_PY, F_WX, F_WY, I_DELTA,
-                      I_KIND, I_LIGHT, I_MAT, L_PDF_FWD, L_X, L_Y, LIGHT_VERTEX,
-                      SURFACE_VERTEX, reverse_cos)
+from .measure import angle_to_area
+from .subpath import (F_NX, F_NY, F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, F_WX, F_WY,
+                      I_DELTA, I_KIND, I_LIGHT, I_MAT, L_PDF_AREA, L_X, L_Y, LIGHT_VERTEX,
+                      SURFACE_VERTEX, arrival_cos)
+from .technique import CAN_SAMPLE, path_obstacle, sample_count, splats
 
 BALANCE = 0
 POWER = 1
@@ -97,13 +97,8 @@ def technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp,
         den = _log(pf[sp])
         logp[sp] = -math.inf if den == -math.inf else logp[sp + 1] + num - den
     for sp in range(k + 2):
-        if sp == 0:
-            ok = not x0_point
-        elif sp == k + 1:
-            ok = not xk_pinhole
-        else:
-            ok = delta[sp - 1] == 0 and delta[sp] == 0
-        valid[sp] = ok and enabled[sp] and logp[sp] > -math.inf
+        valid[sp] = (path_obstacle(delta, k, sp, x0_point, xk_pinhole) == CAN_SAMPLE
+                     and enabled[sp] and logp[sp] > -math.inf)
 
 
 @numba.njit(cache=True)
@@ -114,7 +109,7 @@ def weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, n_pixels):
     if not valid[s]:
         return 0.0
     log_np = math.log(n_pixels)
-    own = log_np if k + 1 - s <= 1 else 0.0
+    own = log_np if splats(k, s) else 0.0  # log n_s
     if heuristic == UNIFORM:
         n = 0
         for sp in range(k + 2):
@@ -125,14 +120,14 @@ def weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, n_pixels):
         best = -math.inf
         for sp in range(k + 2):
             if valid[sp]:
-                v = logp[sp] + (log_np if k + 1 - sp <= 1 else 0.0)
+                v = logp[sp] + (log_np if splats(k, sp) else 0.0)
                 best = max(best, v)
         mine = own  # logp[s] = 0
         if mine < best:
             return 0.0
         ties = 0
         for sp in range(k + 2):
-            if valid[sp] and logp[sp] + (log_np if k + 1 - sp <= 1 else 0.0) == best:
+            if valid[sp] and logp[sp] + (log_np if splats(k, sp) else 0.0) == best:
                 ties += 1
         return 1.0 / ties
     b = 1.0 if heuristic == BALANCE else beta
@@ -140,14 +135,9 @@ def weight_from_log_pdfs(logp, valid, k, s, heuristic, beta, n_pixels):
     total = 0.0
     for sp in range(k + 2):
         if valid[sp]:
-            x = b * (logp[sp] + (log_np if k + 1 - sp <= 1 else 0.0) - own)
+            x = b * (logp[sp] + (log_np if splats(k, sp) else 0.0) - own)
             total += math.exp(min(x, 700.0))
     return 1.0 / total
-
-
-@numba.njit(cache=True)
-def _cos_at(vf, i, wx, wy):
-    return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
 
 
 @numba.njit(cache=True)
@@ -160,40 +150,41 @@ def gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta):
     """
     t = k + 1 - s
     for i in range(s):
-        pf[i] = Lf[i, F_PDF_FWD]
-        pr[i] = Lf[i, F_PDF_REV]
+        pf[i] = Lf[i, F_PDF_AREA_FWD]
+        pr[i] = Lf[i, F_PDF_AREA_REV]
         delta[i] = Li[i, I_DELTA]
     for i in range(s, k + 1):
         z = k - i
-        pr[i] = Cf[z, F_PDF_FWD]
-        pf[i] = Cf[z, F_PDF_REV]
+        pr[i] = Cf[z, F_PDF_AREA_FWD]
+        pf[i] = Cf[z, F_PDF_AREA_REV]
         delta[i] = Ci[z, I_DELTA]
     xk_pinhole = sd.cam_type != THIN_LENS
     if s == 0:
         # x_0 = z_k lies on an emitter; as a light sample it has p→(x_0) = p_A, and
         # x_1 would follow from its emission pdf
         light = Ci[k, I_LIGHT]
-        pf[0] = light_pdf_pos(sd, light)
+        pf[0] = light_pdf_area(sd, light)
         wx, wy = Cf[k, F_WX], Cf[k, F_WY]
         dx = Cf[k - 1, F_PX] - Cf[k, F_PX]
         dy = Cf[k - 1, F_PY] - Cf[k, F_PY]
         dist = math.sqrt(dx * dx + dy * dy)
-        pf[1] = light_pdf_dir(sd, light, Cf[k, F_NX], Cf[k, F_NY], wx, wy) \
-            * reverse_cos(sd, Cf, Ci, k - 1, wx, wy) / dist
+        pf[1] = angle_to_area(light_pdf_angle(sd, light, Cf[k, F_NX], Cf[k, F_NY], wx, wy),
+                              arrival_cos(sd, Cf, Ci, k - 1, wx, wy), dist)
         return False, xk_pinhole
     x0_point = sd.light_type[Li[0, I_LIGHT]] == POINT_LIGHT
     y = s - 1
     if t == 0:
         # x_k is the lens point the light sub-path's k-th ray entered
         lx, ly = lf[k, L_X], lf[k, L_Y]
-        pf[k] = lf[k, L_PDF_FWD]
-        pr[k] = camera_pdf_pos(sd)
+        pf[k] = lf[k, L_PDF_AREA]
+        pr[k] = camera_pdf_area(sd)
         delta[k] = 0
         dx = Lf[k - 1, F_PX] - lx
         dy = Lf[k - 1, F_PY] - ly
         dist = math.sqrt(dx * dx + dy * dy)
         wx, wy = dx / dist, dy / dist  # from the lens toward y_{k-1}
-        pr[k - 1] = camera_pdf_dir(sd, wx, wy) * reverse_cos(sd, Lf, Li, k - 1, wx, wy) / dist
+        pr[k - 1] = angle_to_area(camera_pdf_angle(sd, wx, wy), arrival_cos(sd, Lf, Li, k - 1, wx, wy),
+                                  dist)
         if k >= 2:
             pr[k - 2] = _reverse_through(sd, Lf, Li, k - 1, wx, wy)
         return x0_point, False
@@ -206,17 +197,17 @@ def gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta):
     if Ci[z, I_KIND] == SURFACE_VERTEX:
         pd = bsdf_pdf(sd, Ci[z, I_MAT], Cf[z, F_NX], Cf[z, F_NY], Cf[z, F_WX], Cf[z, F_WY], -wx, -wy)
     else:
-        pd = camera_pdf_dir(sd, -wx, -wy)
-    pr[y] = pd * reverse_cos(sd, Lf, Li, y, wx, wy) / dist
+        pd = camera_pdf_angle(sd, -wx, -wy)
+    pr[y] = angle_to_area(pd, arrival_cos(sd, Lf, Li, y, wx, wy), dist)
     # p←(y_{s−2}): sampled from y_{s−1} arriving from z_{t−1}
     if s >= 2:
         pr[y - 1] = _reverse_through(sd, Lf, Li, y, -wx, -wy)
     # p→(z_{t−1}): sampled from y_{s−1} (its BSDF, or the light's emission if s = 1)
     if Li[y, I_KIND] == LIGHT_VERTEX:
-        pd = light_pdf_dir(sd, Li[y, I_LIGHT], Lf[y, F_NX], Lf[y, F_NY], wx, wy)
+        pd = light_pdf_angle(sd, Li[y, I_LIGHT], Lf[y, F_NX], Lf[y, F_NY], wx, wy)
     else:
         pd = bsdf_pdf(sd, Li[y, I_MAT], Lf[y, F_NX], Lf[y, F_NY], Lf[y, F_WX], Lf[y, F_WY], wx, wy)
-    pf[s] = pd * reverse_cos(sd, Cf, Ci, z, wx, wy) / dist
+    pf[s] = angle_to_area(pd, arrival_cos(sd, Cf, Ci, z, wx, wy), dist)
     # p→(z_{t−2}): sampled from z_{t−1} arriving from y_{s−1}
     if t >= 2:
         pf[s + 1] = _reverse_through(sd, Cf, Ci, z, wx, wy)
@@ -235,7 +226,7 @@ def _reverse_through(sd, vf, vi, v, ax, ay):
     dist = math.sqrt(px * px + py * py)
     ux, uy = px / dist, py / dist
     pd = bsdf_pdf(sd, vi[v, I_MAT], vf[v, F_NX], vf[v, F_NY], -ax, -ay, ux, uy)
-    return pd * reverse_cos(sd, vf, vi, v - 1, ux, uy) / dist
+    return angle_to_area(pd, arrival_cos(sd, vf, vi, v - 1, ux, uy), dist)
 
 
 # The linear fast path of mis_weight keeps every running ratio p_{s'}/p_s within
@@ -244,16 +235,6 @@ def _reverse_through(sd, vf, vi, v, ax, ay):
 # underflow or lose precision; a path that leaves these ranges is weighted by logs.
 RATIO_RANGE = 1e290
 TERM_RANGE = 1e150
-
-
-@numba.njit(cache=True)
-def _can_sample(delta, k, sp, x0_point, xk_pinhole):
-    """The flags part of "technique sp can sample this path" (see the module doc)."""
-    if sp == 0:
-        return not x0_point
-    if sp == k + 1:
-        return not xk_pinhole
-    return delta[sp - 1] == 0 and delta[sp] == 0
 
 
 @numba.njit(cache=True)
@@ -266,9 +247,9 @@ def linear_weight(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, squared, n
     log 0 = −∞ does.  Returns −1 when a ratio or a term leaves its safe range
     (RATIO_RANGE, TERM_RANGE): the caller then takes the logarithmic path.
     """
-    if not (_can_sample(delta, k, s, x0_point, xk_pinhole) and enabled[s]):
+    if not (path_obstacle(delta, k, s, x0_point, xk_pinhole) == CAN_SAMPLE and enabled[s]):
         return 0.0
-    own_n = n_pixels if k + 1 - s <= 1 else 1.0
+    own_n = sample_count(k, s, n_pixels)
     total = 1.0  # technique s itself
     # s' > s: p_{s'} = p_{s'-1} p→(x_{s'-1}) / p←(x_{s'-1})
     r = 1.0
@@ -280,8 +261,8 @@ def linear_weight(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, squared, n
         r = r * num / den
         if not (r > 1.0 / RATIO_RANGE and r < RATIO_RANGE):
             return -1.0
-        if enabled[sp] and _can_sample(delta, k, sp, x0_point, xk_pinhole):
-            x = r * (n_pixels if k + 1 - sp <= 1 else 1.0) / own_n
+        if enabled[sp] and path_obstacle(delta, k, sp, x0_point, xk_pinhole) == CAN_SAMPLE:
+            x = r * sample_count(k, sp, n_pixels) / own_n
             if not (x > 1.0 / TERM_RANGE and x < TERM_RANGE):
                 return -1.0
             total += x * x if squared else x
@@ -295,8 +276,8 @@ def linear_weight(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, squared, n
         r = r * num / den
         if not (r > 1.0 / RATIO_RANGE and r < RATIO_RANGE):
             return -1.0
-        if enabled[sp] and _can_sample(delta, k, sp, x0_point, xk_pinhole):
-            x = r * (n_pixels if k + 1 - sp <= 1 else 1.0) / own_n
+        if enabled[sp] and path_obstacle(delta, k, sp, x0_point, xk_pinhole) == CAN_SAMPLE:
+            x = r * sample_count(k, sp, n_pixels) / own_n
             if not (x > 1.0 / TERM_RANGE and x < TERM_RANGE):
                 return -1.0
             total += x * x if squared else x

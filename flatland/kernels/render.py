@@ -53,6 +53,7 @@ from .mis import mis_buffers, mis_weight
 from .nrt import borrow, hold, scene_ref
 from .rng import seed_stream
 from .subpath import camera_subpath, light_subpath, subpath_buffers
+from .technique import splats
 from .techniques import technique_contribution
 
 
@@ -146,7 +147,7 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                         if not math.isfinite(wv):
                             n_bad[c] += 1
                             continue
-                        if t <= 1:
+                        if splats(k, s):
                             splat[c, 0, k, t, pix] += v
                             splat[c, 1, k, t, pix] += v * v
                             splat[c, 2, k, t, pix] += wv

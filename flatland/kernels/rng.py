@@ -45,10 +45,3 @@ def uniform(state):
     """Next uniform number in [0, 1), 53 random bits."""
     state[0] = state[0] + _GOLDEN
     return float(mix64(state[0]) >> _S11) * _INV53
-
-
-def new_state(seed: int, a: int = 0, b: int = 0) -> np.ndarray:
-    """A stream for use from Python (tests, lessons)."""
-    state = np.zeros(1, dtype=np.uint64)
-    seed_stream(state, seed, a, b)
-    return state

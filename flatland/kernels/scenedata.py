@@ -66,5 +66,4 @@ class SceneData(NamedTuple):
     cam_aperture: float      # lens width a (thin lens), 0 for a pinhole
     cam_focus: float         # focus distance F (thin lens)
     # scale
-    eps: float               # ray-offset distance, relative to the scene size
     scene_size: float        # diagonal of the bounding box

@@ -14,13 +14,13 @@ Recorded per vertex i:
   camera: β_i = W_e G ∏ f_s G / p(z_0 … z_i)  (dimensionless; β_1 = 1);
   at vertex 0, β_0 = 1 / p_A(vertex 0) and the emission/importance is applied
   when the vertex is used.
-* ``F_PDF_FWD``: the area density (m⁻¹) with which the walk sampled vertex i from
-  vertex i−1: p_A(x_i) = p_σ(ω) |cos θ_i| / ‖x_i − x_{i−1}‖ (CONVENTIONS.md).  At
+* ``F_PDF_AREA_FWD``: the area density (m⁻¹) with which the walk sampled vertex i from
+  vertex i−1: p_A(x_i) = p_σ(ω) |cos θ_i| / ‖x_i − x_{i−1}‖ (measure.angle_to_area).  At
   vertex 0 it is the light's or camera's position pdf.  After a delta vertex, p_σ
   is the discrete probability P of the specular event times ``delta_measure``
   (η |cos θ| of the sampled direction; see bsdf.delta_measure): the delta itself,
   written in the refraction-invariant measure, cancels in MIS ratios.
-* ``F_PDF_REV``: the area density of sampling vertex i from vertex i+1 by a walk
+* ``F_PDF_AREA_REV``: the area density of sampling vertex i from vertex i+1 by a walk
   going the other way (0 where that is impossible: a point light, a pinhole).
 * ``I_DELTA``: 1 if scattering at the vertex is a Dirac delta (mirror,
   dielectric) — an explicit flag, not inferred from a zero pdf.
@@ -39,11 +39,12 @@ from .bsdf import (IMPORTANCE, RADIANCE, bsdf_pdf, bsdf_sample, delta_measure, d
                    is_delta)
 from .camera import camera_importance, camera_sample_ray, intersect_lens
 from .geometry import intersect
+from .measure import angle_to_area
 from .lights import emitted, light_cos, sample_light_direction, sample_light_point
 from .scenedata import POINT_LIGHT, THIN_LENS
 
 # float fields
-F_PX, F_PY, F_NX, F_NY, F_WX, F_WY, F_BETA, F_PDF_FWD, F_PDF_REV = range(9)
+F_PX, F_PY, F_NX, F_NY, F_WX, F_WY, F_BETA, F_PDF_AREA_FWD, F_PDF_AREA_REV = range(9)
 NF = 9
 # int fields
 I_SEG, I_MAT, I_KIND, I_DELTA, I_LIGHT = range(5)
@@ -56,7 +57,7 @@ SURFACE_VERTEX = 2
 # the callee once for each literal value (Literal[int](0), Literal[int](1), …).
 NO_SEGMENT = np.int64(-1)
 # lens records (t = 0)
-L_VALUE, L_X, L_Y, L_PDF_FWD = range(4)
+L_VALUE, L_X, L_Y, L_PDF_AREA = range(4)
 NL = 4
 
 
@@ -78,29 +79,28 @@ def subpath_buffers(maxv):
             np.zeros((0, NL)), np.zeros(0, dtype=np.int64))
 
 
-@numba.njit(cache=True)
-def reverse_cos(sd, vf, vi, i, wx, wy):
-    """|cos| at vertex i for a walk arriving along ±w, 0 where it cannot arrive.
+@numba.njit(cache=True, inline="always")
+def arrival_cos(sd, vf, vi, i, wx, wy):
+    """|cos θ| at vertex i for a walk arriving along ±w; 0 where no walk can arrive.
 
-    A point light and a pinhole are points: no walk can hit them.
+    A point light and a pinhole are points: no ray can hit them, so the area density
+    of reaching them (:func:`~flatland.kernels.measure.angle_to_area`) is 0.
     """
     kind = vi[i, I_KIND]
-    if kind == SURFACE_VERTEX:
-        return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
     if kind == LIGHT_VERTEX:
         if sd.light_type[vi[i, I_LIGHT]] == POINT_LIGHT:
             return 0.0
-        return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
-    if sd.cam_type == THIN_LENS:
-        return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
-    return 0.0
+    elif kind == CAMERA_VERTEX:
+        if sd.cam_type != THIN_LENS:
+            return 0.0
+    return abs(vf[i, F_NX] * wx + vf[i, F_NY] * wy)
 
 
 @numba.njit(cache=True)
-def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode, lf, li):
+def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_angle, mode, lf, li):
     """Extend a sub-path whose last vertex is n−1 by tracing along unit w.
 
-    ``beta`` is the throughput carried by the ray, ``pdf_dir`` the plane-angle pdf
+    ``beta`` is the throughput carried by the ray, ``pdf_angle`` the plane-angle pdf
     (or discrete probability, after a delta vertex) with which w was chosen.
     Returns the number of vertices.
     """
@@ -116,7 +116,7 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode,
                 lf[n, L_VALUE] = beta * we
                 lf[n, L_X] = lx
                 lf[n, L_Y] = ly
-                lf[n, L_PDF_FWD] = pdf_dir * abs(wx * sd.cam_dir[0] + wy * sd.cam_dir[1]) / tl
+                lf[n, L_PDF_AREA] = angle_to_area(pdf_angle, abs(wx * sd.cam_dir[0] + wy * sd.cam_dir[1]), tl)
                 li[n] = pix
         if seg < 0:
             break
@@ -129,8 +129,8 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode,
         vf[n, F_WX] = -wx
         vf[n, F_WY] = -wy
         vf[n, F_BETA] = beta
-        vf[n, F_PDF_FWD] = pdf_dir * abs(nx * wx + ny * wy) / t
-        vf[n, F_PDF_REV] = 0.0
+        vf[n, F_PDF_AREA_FWD] = angle_to_area(pdf_angle, abs(nx * wx + ny * wy), t)
+        vf[n, F_PDF_AREA_REV] = 0.0
         vi[n, I_SEG] = seg
         vi[n, I_MAT] = m
         vi[n, I_KIND] = SURFACE_VERTEX
@@ -150,9 +150,9 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_dir, mode,
             pdf = pdf * delta_measure(sd, m, nx, ny, nwx, nwy)
         else:
             pdf_back = bsdf_pdf(sd, m, nx, ny, nwx, nwy, wox, woy)
-        vf[p, F_PDF_REV] = pdf_back * reverse_cos(sd, vf, vi, p, wx, wy) / t
+        vf[p, F_PDF_AREA_REV] = angle_to_area(pdf_back, arrival_cos(sd, vf, vi, p, wx, wy), t)
         beta *= weight
-        wx, wy, pdf_dir = nwx, nwy, pdf
+        wx, wy, pdf_angle = nwx, nwy, pdf
     return n
 
 
@@ -166,25 +166,25 @@ def light_subpath(sd, state, max_vertices, vf, vi, lf, li):
     for n in range(lf.shape[0]):
         lf[n, L_VALUE] = 0.0
         li[n] = -1
-    light, x, y, seg, nx, ny, pdf_pos = sample_light_point(sd, state)
+    light, x, y, seg, nx, ny, pdf_area = sample_light_point(sd, state)
     vf[0, F_PX] = x
     vf[0, F_PY] = y
     vf[0, F_NX] = nx
     vf[0, F_NY] = ny
     vf[0, F_WX] = 0.0
     vf[0, F_WY] = 0.0
-    vf[0, F_BETA] = 1.0 / pdf_pos
-    vf[0, F_PDF_FWD] = pdf_pos
-    vf[0, F_PDF_REV] = 0.0
+    vf[0, F_BETA] = 1.0 / pdf_area
+    vf[0, F_PDF_AREA_FWD] = pdf_area
+    vf[0, F_PDF_AREA_REV] = 0.0
     vi[0, I_SEG] = seg
     vi[0, I_MAT] = sd.seg_mat[seg] if seg >= 0 else -1
     vi[0, I_KIND] = LIGHT_VERTEX
     vi[0, I_DELTA] = 0
     vi[0, I_LIGHT] = light
-    wx, wy, pdf_dir = sample_light_direction(sd, light, nx, ny, state)
+    wx, wy, pdf_angle = sample_light_direction(sd, light, nx, ny, state)
     beta = vf[0, F_BETA] * emitted(sd, light, nx, ny, wx, wy) \
-        * light_cos(sd, light, nx, ny, wx, wy) / pdf_dir
-    return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, beta, pdf_dir,
+        * light_cos(sd, light, nx, ny, wx, wy) / pdf_angle
+    return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, beta, pdf_angle,
                        np.int64(IMPORTANCE), lf, li)
 
 
@@ -196,20 +196,20 @@ def camera_subpath(sd, pixel, state, max_vertices, vf, vi, lf, li):
     W_e cos θ / (p_A p_σ) is exactly 1; the walk samples the BSDF (RADIANCE mode).
     ``lf``/``li`` are unused (a zero-length array is fine).
     """
-    ox, oy, wx, wy, pdf_pos, pdf_dir = camera_sample_ray(sd, pixel, state)
+    ox, oy, wx, wy, pdf_area, pdf_angle = camera_sample_ray(sd, pixel, state)
     vf[0, F_PX] = ox
     vf[0, F_PY] = oy
     vf[0, F_NX] = sd.cam_dir[0]
     vf[0, F_NY] = sd.cam_dir[1]
     vf[0, F_WX] = 0.0
     vf[0, F_WY] = 0.0
-    vf[0, F_BETA] = 1.0 / pdf_pos
-    vf[0, F_PDF_FWD] = pdf_pos
-    vf[0, F_PDF_REV] = 0.0
+    vf[0, F_BETA] = 1.0 / pdf_area
+    vf[0, F_PDF_AREA_FWD] = pdf_area
+    vf[0, F_PDF_AREA_REV] = 0.0
     vi[0, I_SEG] = -1
     vi[0, I_MAT] = -1
     vi[0, I_KIND] = CAMERA_VERTEX
     vi[0, I_DELTA] = 0
     vi[0, I_LIGHT] = -1
-    return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, 1.0, pdf_dir,
+    return random_walk(sd, state, vf, vi, 1, max_vertices, wx, wy, 1.0, pdf_angle,
                        np.int64(RADIANCE), lf, li)

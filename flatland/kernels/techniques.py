@@ -19,7 +19,8 @@ The unidirectional ends are:
 * t = 0: the light sub-path's k-th ray enters the thin lens: β^L_k · W_e.
 
 A connection at a delta vertex (mirror, dielectric), s = 0 toward a point light and
-t = 0 with a pinhole have zero probability: those techniques return exactly 0.
+t = 0 with a pinhole have zero probability (technique.py says which and why): those
+techniques return exactly 0.
 """
 
 import math
@@ -30,7 +31,9 @@ from .bsdf import bsdf_eval
 from .camera import camera_importance
 from .geometry import visible
 from .lights import emitted, light_cos
+from .measure import geometry_term
 from .scenedata import THIN_LENS
+from .technique import CAN_SAMPLE, connection_obstacle
 from .subpath import (F_BETA, F_NX, F_NY, F_PX, F_PY, F_WX, F_WY, I_DELTA, I_KIND, I_LIGHT,
                       I_MAT, I_SEG, L_VALUE, LIGHT_VERTEX, SURFACE_VERTEX)
 
@@ -43,7 +46,7 @@ def connection(sd, Lf, Li, s, Cf, Ci, t):
     """
     y = s - 1
     z = t - 1
-    if Li[y, I_DELTA] == 1 or Ci[z, I_DELTA] == 1:
+    if connection_obstacle(Li[y, I_DELTA] != 0, Ci[z, I_DELTA] != 0) != CAN_SAMPLE:
         return 0.0, -1
     if Li[y, I_SEG] >= 0 and Li[y, I_SEG] == Ci[z, I_SEG]:
         # two points of one straight segment: cos θ = 0 at both ends exactly (rounding
@@ -77,7 +80,7 @@ def connection(sd, Lf, Li, s, Cf, Ci, t):
         return 0.0, -1
     if not visible(sd, Lf[y, F_PX], Lf[y, F_PY], Li[y, I_SEG], Cf[z, F_PX], Cf[z, F_PY], Ci[z, I_SEG]):
         return 0.0, -1
-    return fy * cos_y * cos_z / dist * fz, pixel
+    return fy * geometry_term(cos_y, cos_z, dist) * fz, pixel
 
 
 @numba.njit(cache=True)

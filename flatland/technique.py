@@ -1,0 +1,189 @@
+"""The techniques of a path length k: what each is called, what it spends, what it can sample.
+
+A path x̄ = x_0 … x_k of length k can be sampled by k + 2 bidirectional techniques.
+Technique s (t = k + 1 − s) takes x_0 … x_{s−1} from a light sub-path and
+x_s … x_k from a camera sub-path and joins them by the connection edge x_{s−1} x_s:
+
+    s = 0      the camera sub-path hits the light       ("hits the light")
+    s = 1      a camera vertex connects to the light    ("next event")
+    t = 2      a light vertex lights the camera ray's first hit, as a VPL ("VPL")
+    t = 1      a light vertex connects to the camera    ("light tracing")
+    t = 0      the light sub-path hits the lens         ("hits the lens")
+    otherwise  a light and a camera sub-path connect    ("connection")
+
+(where two lines fit, the first wins: at k = 1, s = 1 = t is light tracing.)
+
+This module is the one place that names the techniques and says, in words, why one
+cannot sample a path; figures, PNG strips, the inspector, the command line and the
+lessons take their wording from here.  The rules themselves — where a technique's
+estimate lands, its sample count n_s, and whether it can sample a path — are the
+kernels' (``kernels/technique.py``): :class:`Technique` calls those very functions,
+so a renderer, the slow MIS reference and a lesson check cannot disagree.
+
+>>> Technique(4, 1).name, Technique(4, 1).t, Technique(4, 1).sample_count(256)
+('next event', 4, 1)
+>>> Technique(4, 4).label
+'s=4 t=1  light tracing'
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .kernels import technique as rules
+
+# the rules, run as plain Python (the same source numba compiles for the kernels)
+_splats = rules.splats.py_func
+_sample_count = rules.sample_count.py_func
+_path_obstacle = rules.path_obstacle.py_func
+
+#: obstacle code → why a technique cannot sample a path ({s}, {t}, {a} = s − 1 filled in)
+PATH_REASONS = {
+    rules.POINT_LIGHT_CANNOT_BE_HIT: "s = 0 must hit the light with the camera sub-path, and "
+                                     "x_0 is a point light, which no ray can hit",
+    rules.PINHOLE_CANNOT_BE_HIT: "t = 0 must hit the lens with the light sub-path, and the "
+                                 "camera is a pinhole, which no ray can hit",
+    rules.DELTA_AT_LIGHT_END: "its connection x_{a} x_{s} starts at x_{a}, which is specular "
+                              "(a mirror or a dielectric scatters in one direction only)",
+    rules.DELTA_AT_CAMERA_END: "its connection x_{a} x_{s} ends at x_{s}, which is specular "
+                               "(a mirror or a dielectric scatters in one direction only)",
+    rules.NOT_ENABLED: "this render does not run it",
+}
+
+#: obstacle code → why a technique cannot sample any path of a scene
+SCENE_REASONS = {
+    rules.POINT_LIGHT_CANNOT_BE_HIT: "the scene has only point lights, which no camera "
+                                     "sub-path can hit",
+    rules.PINHOLE_CANNOT_BE_HIT: "the camera is a pinhole, which no light sub-path can hit",
+    rules.DELTA_AT_LIGHT_END: "every surface is specular, so its connection has no smooth "
+                              "vertex to start at",
+    rules.DELTA_AT_CAMERA_END: "every surface is specular, so its connection has no smooth "
+                               "vertex to end at",
+    rules.NOT_ENABLED: "this render does not run it",
+}
+
+
+@dataclass(frozen=True)
+class Technique:
+    """Technique s of the paths of length ``length`` (k); t = k + 1 − s."""
+
+    length: int
+    s: int
+    kind: int = rules.CONNECTION
+
+    def __post_init__(self):
+        if not (isinstance(self.length, (int, np.integer)) and self.length >= 1):
+            raise ValueError(f"path length must be a whole number ≥ 1, got {self.length!r}")
+        if not (isinstance(self.s, (int, np.integer)) and 0 <= self.s <= self.length + 1):
+            raise ValueError(f"technique s of length {self.length} must be in 0 … "
+                             f"{self.length + 1}, got {self.s!r}")
+        if self.kind != rules.CONNECTION:
+            raise ValueError(f"unknown technique kind {self.kind!r}")
+
+    @property
+    def t(self) -> int:
+        """Camera sub-path vertices: t = k + 1 − s."""
+        return self.length + 1 - self.s
+
+    @property
+    def name(self) -> str:
+        """The course's short name ("next event", "VPL", …): one wording everywhere."""
+        s, t = self.s, self.t
+        if s == 0:
+            return "hits the light"
+        if t == 0:
+            return "hits the lens"
+        if t == 1:
+            return "light tracing"
+        if s == 1:
+            return "next event"
+        if t == 2:
+            return "VPL"
+        return "connection"
+
+    @property
+    def title(self) -> str:
+        """One line on what the technique does, for figure panels."""
+        return {
+            "hits the light": "path tracing: the camera sub-path hits the light",
+            "hits the lens": "light tracing: the light sub-path hits the lens",
+            "light tracing": "light tracing: a light vertex connects to the camera",
+            "next event": "next event: a camera vertex connects to the light",
+            "VPL": "VPL: a light vertex lights the camera ray's first hit",
+            "connection": "connection: a light and a camera sub-path join",
+        }[self.name]
+
+    @property
+    def label(self) -> str:
+        """"s=1 t=3  next event": the label of strips, table rows and printouts."""
+        return f"s={self.s} t={self.t}  {self.name}"
+
+    @property
+    def splats(self) -> bool:
+        """Whether its estimate lands in a pixel of its own choosing (t ≤ 1), not its own."""
+        return bool(_splats(self.length, self.s))
+
+    def sample_count(self, n_pixels: int) -> int:
+        """n_s, the samples it spends per pixel sample: P (``n_pixels``) if it splats, else 1."""
+        return int(_sample_count(self.length, self.s, int(n_pixels)))
+
+    def obstacle(self, delta, point_light: bool, pinhole: bool) -> int:
+        """Why it cannot sample a path whose vertices x_0 … x_k scatter by a delta where
+        ``delta`` is true (a ``kernels.technique`` code; CAN_SAMPLE if it can)."""
+        delta = np.asarray(delta, dtype=bool)
+        if delta.shape != (self.length + 1,):
+            raise ValueError(f"delta flags of a length-{self.length} path have "
+                             f"{self.length + 1} entries, got shape {delta.shape}")
+        return int(_path_obstacle(delta, self.length, self.s, bool(point_light), bool(pinhole)))
+
+    def can_sample(self, delta, point_light: bool, pinhole: bool) -> bool:
+        """Whether it can sample that path (see :meth:`obstacle`)."""
+        return self.obstacle(delta, point_light, pinhole) == rules.CAN_SAMPLE
+
+    def why_not(self, delta, point_light: bool, pinhole: bool) -> str | None:
+        """Why it cannot sample that path, in a sentence; None if it can."""
+        return self.reason(self.obstacle(delta, point_light, pinhole))
+
+    def reason(self, code: int, scene: bool = False) -> str | None:
+        """The sentence for an obstacle code (of a path, or of a whole ``scene``)."""
+        if code == rules.CAN_SAMPLE:
+            return None
+        text = (SCENE_REASONS if scene else PATH_REASONS)[code]
+        return text.format(s=self.s, t=self.t, a=self.s - 1)
+
+
+def techniques(length: int) -> tuple[Technique, ...]:
+    """The k + 2 techniques s = 0 … k+1 of path length k."""
+    return tuple(Technique(length, s) for s in range(length + 2))
+
+
+def scene_obstacles(scene, length: int) -> np.ndarray:
+    """For each technique s = 0 … k+1, why it cannot sample any length-k path of
+    ``scene`` (a ``kernels.technique`` code; CAN_SAMPLE where some path may be).
+
+    The path rule applied to the most favourable path the scene allows: x_0 on an
+    area light if there is one, a lens if there is one, and interior vertices that
+    scatter smoothly if any surface does.  A necessary condition: a technique that
+    passes may still find no path (every length-k path of a mirror corridor may
+    touch a mirror at its connection).
+    """
+    mats = [scene.materials[m] for sh in scene.shapes for m in sh.materials]
+    point_light = not any(m.emission > 0 for m in mats)
+    pinhole = scene.camera.type != "thin_lens"
+    smooth = any(m.type in ("diffuse", "glossy") for m in mats)
+    delta = np.zeros(length + 1, dtype=bool)
+    delta[1:length] = not smooth
+    return np.array([t.obstacle(delta, point_light, pinhole) for t in techniques(length)])
+
+
+def can_sample_scene(scene, length: int) -> np.ndarray:
+    """Which techniques s = 0 … k+1 can sample some length-k path of ``scene`` at all."""
+    return scene_obstacles(scene, length) == rules.CAN_SAMPLE
+
+
+def why_not_in_scene(scene, length: int) -> list[str | None]:
+    """For each technique s, why it samples nothing in ``scene`` (None where it may)."""
+    return [t.reason(int(c), scene=True)
+            for t, c in zip(techniques(length), scene_obstacles(scene, length))]
