@@ -5,8 +5,7 @@
   the pdf over each bin, sparse bins pooled, a bin for lost samples.)
 * :func:`z_score`: |estimate − reference| in units of the standard error.
 
-No SciPy here: the χ² tail probability is the regularized upper incomplete gamma
-function, computed below by its series and continued fraction.
+The χ² tail probability is SciPy's (:func:`scipy.stats.chi2.sf`).
 """
 
 from __future__ import annotations
@@ -15,47 +14,21 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import special, stats
 
 
 def gammaincc(a: float, x: float) -> float:
-    """Q(a, x) = Γ(a, x) / Γ(a), the regularized upper incomplete gamma function."""
+    """Q(a, x) = Γ(a, x) / Γ(a), the regularized upper incomplete gamma function (1 for x ≤ 0)."""
     if x <= 0:
         return 1.0
-    log_pre = -x + a * math.log(x) - math.lgamma(a)
-    if x < a + 1:  # series for P(a, x)
-        term = total = 1.0 / a
-        ap = a
-        for _ in range(10_000):
-            ap += 1
-            term *= x / ap
-            total += term
-            if abs(term) < abs(total) * 1e-15:
-                break
-        return max(0.0, 1.0 - total * math.exp(log_pre))
-    # Lentz's continued fraction for Q(a, x)
-    tiny = 1e-300
-    b = x + 1 - a
-    c = 1 / tiny
-    d = 1 / b
-    h = d
-    for i in range(1, 10_000):
-        an = -i * (i - a)
-        b += 2
-        d = an * d + b
-        d = tiny if abs(d) < tiny else d
-        c = b + an / c
-        c = tiny if abs(c) < tiny else c
-        d = 1 / d
-        delta = d * c
-        h *= delta
-        if abs(delta - 1) < 1e-15:
-            break
-    return math.exp(log_pre) * h
+    return float(special.gammaincc(a, x))
 
 
 def chi2_sf(stat: float, dof: int) -> float:
-    """P(χ²_dof > stat)."""
-    return gammaincc(dof / 2, stat / 2)
+    """P(χ²_dof > stat), the χ² test's p-value (1 for stat ≤ 0, 0 for stat = inf)."""
+    if not dof > 0:
+        raise ValueError(f"dof must be > 0, got {dof!r}")
+    return float(stats.chi2.sf(stat, dof))
 
 
 @dataclass
