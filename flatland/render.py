@@ -148,9 +148,10 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
                desc: str = "render", enabled=None):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
-    Returns (tech, splat, own, image_splat, cross) summed over passes and chunks:
-    tech [4, K, S, P], splat [4, K, 2, P], own [2, K+1, P], image_splat [2, K+1, P],
-    cross [2, K+1, P].
+    Returns (tech, splat, own, image_splat, cross) summed over passes, lengths indexed
+    k − kmin (Kn = kmax − kmin + 1 of them; index Kn: all lengths together):
+    tech [4, Kn, S, P], splat [4, Kn, 2, P], own [2, Kn+1, P], image_splat [2, Kn+1, P],
+    cross [2, Kn+1, P].
     """
     from .kernels.render import render_pass
 
@@ -171,7 +172,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
         if bad.sum():
             raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                "estimates; please report the scene and settings")
-        part = (tech, splat.sum(axis=0), own, image_splat.sum(axis=0), cross)
+        part = (tech, splat, own, image_splat, cross)
         totals = part if totals is None else tuple(a + b for a, b in zip(totals, part))
         if bar is not None:
             bar.update(n)
@@ -263,26 +264,27 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     seconds = time.perf_counter() - start
     out = []
     for k in range(min_length, max_length + 1):
+        kk = k - min_length
         S = k + 2
         s = np.arange(S)
         t = k + 1 - s
         samples = np.where(t <= 1, spp * P, spp)
         est = np.zeros((4, S, P))   # unweighted, its stderr, weighted, its stderr
         for si in range(S):
-            src = splat[:, k, t[si]] if t[si] <= 1 else tech[:, k, si]
+            src = splat[:, kk, t[si]] if t[si] <= 1 else tech[:, kk, si]
             est[0, si], est[1, si] = mean_and_stderr(src[0], src[1], samples[si])
             est[2, si], est[3, si] = mean_and_stderr(src[2], src[3], samples[si])
-        image, image_err = combined_image(own[0, k], own[1, k], image_splat[0, k],
-                                          image_splat[1, k], cross[:, k], spp, P)
+        image, image_err = combined_image(own[0, kk], own[1, kk], image_splat[0, kk],
+                                          image_splat[1, kk], cross[:, kk], spp, P)
         out.append(TechniqueImages(
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
             image=image, image_stderr=image_err, can_sample=can_sample(scene, k) & enabled[k, :S],
             samples=samples,
             mis=mis, beta=float(beta), seconds=seconds))
-    K = max_length + 1
-    image, image_err = combined_image(own[0, K], own[1, K], image_splat[0, K], image_splat[1, K],
-                                      cross[:, K], spp, P)
+    Kn = max_length - min_length + 1
+    image, image_err = combined_image(own[0, Kn], own[1, Kn], image_splat[0, Kn], image_splat[1, Kn],
+                                      cross[:, Kn], spp, P)
     return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=seconds,
                      independent=independent)
 

@@ -1,5 +1,11 @@
-"""The same seed gives the same image bit for bit, with 1 thread and with all threads."""
+"""The same seed gives the same image bit for bit, with 1 thread and with all threads.
 
+Splats land in any pixel, so each chunk of pixels splats into a buffer of its own and
+the buffers are added in chunk order as chunks finish (kernels/render.py); more
+threads than cores make chunks finish far out of order, which must not change a bit.
+"""
+
+import os
 import subprocess
 import sys
 
@@ -29,7 +35,12 @@ def _images(threads):
         rs = render_lengths(SCENE, 1, 5, spp=40, seed=123)
     finally:
         numba.set_num_threads(old)
-    return np.concatenate([np.r_[r.unweighted.ravel(), r.unweighted_stderr.ravel()] for r in rs])
+    return _flatten(rs)
+
+
+def _flatten(results):
+    keys = ("unweighted", "unweighted_stderr", "weighted", "weighted_stderr", "image", "image_stderr")
+    return np.concatenate([getattr(r, key).ravel() for r in results for key in keys])
 
 
 def test_same_seed_same_bits_any_thread_count():
@@ -43,3 +54,15 @@ def test_different_seeds_differ():
     a = render_lengths(SCENE, 3, 3, spp=8, seed=1)[0].unweighted
     b = render_lengths(SCENE, 3, 3, spp=8, seed=2)[0].unweighted
     assert not np.array_equal(a, b)
+
+
+def test_more_threads_than_cores_same_bits():
+    """Six threads on this machine's cores, in a child process (the thread count is
+    fixed when numba starts), against one thread here."""
+    code = ("import sys, numpy as np; sys.path.insert(0, sys.argv[1]); "
+            "import test_determinism as t; from flatland.render import render_lengths; "
+            "sys.stdout.buffer.write(t._flatten(render_lengths(t.SCENE, 1, 5, spp=40, seed=123)).tobytes())")
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, NUMBA_NUM_THREADS="6")
+    out = subprocess.run([sys.executable, "-c", code, here], env=env, capture_output=True, check=True).stdout
+    assert out == _images(1).tobytes()

@@ -2,9 +2,10 @@
 
 Work is cut into ``n_chunks`` fixed chunks of pixels (pixel j belongs to chunk
 j mod n_chunks).  Each sample draws its own random stream from (seed, pixel, sample
-index), each chunk writes only its own pixels and its own splat buffer, and the
-splat buffers are summed afterwards in chunk order: the result is the same bit for
-bit whatever the number of threads, and whichever thread renders which chunk.
+index), each chunk writes only its own pixels, and what its light paths splat into
+any pixel goes to a splat buffer of its own, which is added to the image's splat
+sums in chunk order, chunk 0 first: the result is the same bit for bit whatever the
+number of threads, and whichever thread renders which chunk.
 
 A *unit* is one pixel sample (pixel j, index i).  Two ways of sampling:
 
@@ -20,12 +21,23 @@ land anywhere, so each pixel gets its estimate from all P·spp units.
 
 Accumulated (sums and sums of squares, for means and standard errors): each
 technique's unweighted and MIS-weighted estimate, and the combined image of each
-length and of all lengths together.  The combined value of pixel j is
+length and of all lengths together; lengths are indexed k − kmin.  The combined value of pixel j is
 I_j = (1/spp) Σ_{units of j} A + (1/(P spp)) Σ_{all units} B_j, where A is the unit's
 weighted sum over techniques with t ≥ 2 and B_j what its t ≤ 1 techniques splat
 into j.  A unit's A and B_j are correlated when it splats into its own pixel, so
 the sums Σ A·B_j and Σ B_j over the units of pixel j are kept as well, for the
 sample covariance (see render.py).
+
+Splat buffers.  A chunk's splats can land in any pixel, so a buffer spans the whole
+image, [4, lengths, 2, P] and [2, lengths + 1, P].  Only a small pool of them is
+kept, two per thread: a thread takes a free buffer, then the next chunk; when the
+chunk is done it publishes (chunk → buffer) and, holding a spin lock, adds every
+published chunk that is next in chunk order to the sums and frees its buffer
+(:func:`merge_published`).  Memory is O(lengths · P) however many chunks there are,
+and a buffer is cleared only where its chunk splatted (its list of touched pixels).
+Taking the buffer before the chunk keeps the pool from running dry: every chunk
+taken and not yet published has a buffer and a thread working on it, so the chunk
+that the merge waits for is always under way.
 
 Threads.  :func:`render_pass` runs :func:`render_chunks`, compiled ``nogil``, on
 ``numba.get_num_threads()`` Python threads at once; each takes the next chunk from a
@@ -47,6 +59,7 @@ import numba
 import numpy as np
 from llvmlite import ir
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .mis import mis_buffers, mis_weight
@@ -56,17 +69,67 @@ from .subpath import camera_subpath, light_subpath, subpath_buffers
 from .technique import splats
 from .techniques import technique_contribution
 
+# the shared counters of a pass: next chunk to take, the merge lock, next chunk to merge
+NEXT_CHUNK, MERGE_LOCK, NEXT_MERGE = 0, 1, 2
+
+
+def _int64_array(ty):
+    return isinstance(ty, types.Array) and ty.dtype == types.int64 and ty.ndim == 1
+
+
+def _element(context, builder, aryty, ary, index):
+    return cgutils.get_item_pointer(context, builder, aryty,
+                                    context.make_array(aryty)(context, builder, ary), [index])
+
 
 @intrinsic
-def _take(typingctx, counter):
-    """Atomically ``counter[0] += 1``; returns the old value (an int64 array of one)."""
-    if not (isinstance(counter, types.Array) and counter.dtype == types.int64):
+def _fetch_add(typingctx, ary, index):
+    """Atomically ``ary[index] += 1`` (int64); returns the old value."""
+    if not _int64_array(ary):
         return None
 
     def codegen(context, builder, sig, args):
-        ary = context.make_array(sig.args[0])(context, builder, args[0])
-        return builder.atomic_rmw("add", ary.data, ir.Constant(ir.IntType(64), 1), "monotonic")
-    return types.int64(counter), codegen
+        ptr = _element(context, builder, sig.args[0], args[0], args[1])
+        return builder.atomic_rmw("add", ptr, ir.Constant(ir.IntType(64), 1), "seq_cst")
+    return types.int64(ary, types.intp), codegen
+
+
+@intrinsic
+def _compare_exchange(typingctx, ary, index, expected, new):
+    """Atomically: if ``ary[index] == expected``, set it to ``new``; returns the old value."""
+    if not _int64_array(ary):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _element(context, builder, sig.args[0], args[0], args[1])
+        res = builder.cmpxchg(ptr, args[2], args[3], "seq_cst", "seq_cst")
+        return builder.extract_value(res, 0)
+    return types.int64(ary, types.intp, types.int64, types.int64), codegen
+
+
+@intrinsic
+def _load(typingctx, ary, index):
+    """An atomic read of ``ary[index]`` (int64): sees every write made before the store."""
+    if not _int64_array(ary):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _element(context, builder, sig.args[0], args[0], args[1])
+        return builder.load_atomic(ptr, "seq_cst", 8)
+    return types.int64(ary, types.intp), codegen
+
+
+@intrinsic
+def _store(typingctx, ary, index, value):
+    """An atomic ``ary[index] = value`` (int64): publishes every write made before it."""
+    if not _int64_array(ary):
+        return None
+
+    def codegen(context, builder, sig, args):
+        ptr = _element(context, builder, sig.args[0], args[0], args[1])
+        builder.store_atomic(args[2], ptr, "seq_cst", 8)
+        return context.get_dummy_value()
+    return types.none(ary, types.intp, types.int64), codegen
 
 
 @numba.njit(cache=True, inline="always")
@@ -82,12 +145,68 @@ def _add_splat(pix_list, val_list, n, pix, val):
 
 
 @numba.njit(cache=True, nogil=True)
+def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels, pool_count,
+                    pool_mark, splat, image_splat):
+    """Add every published chunk that is next in chunk order to the splat sums.
+
+    Holds the merge lock meanwhile; frees each merged chunk's buffer, cleared where
+    the chunk splatted.  A chunk published while another thread holds the lock is
+    merged by whoever holds it next: its own thread calls this right after publishing.
+    """
+    while _compare_exchange(sync, MERGE_LOCK, 0, 1) != 0:
+        pass
+    n = sync[NEXT_MERGE]
+    Kn = splat.shape[1]
+    while n < published.shape[0]:
+        b = _load(published, n)
+        if b < 0:
+            break
+        for q in range(pool_count[b]):
+            pix = pool_pixels[b, q]
+            for a in range(4):
+                for kk in range(Kn):
+                    for tt in range(2):
+                        splat[a, kk, tt, pix] += pool_splat[b, a, kk, tt, pix]
+                        pool_splat[b, a, kk, tt, pix] = 0.0
+            for a in range(2):
+                for kk in range(Kn + 1):
+                    image_splat[a, kk, pix] += pool_image[b, a, kk, pix]
+                    pool_image[b, a, kk, pix] = 0.0
+            pool_mark[b, pix] = 0
+        pool_count[b] = 0
+        _store(pool_free, b, 1)
+        n += 1
+    sync[NEXT_MERGE] = n
+    _store(sync, MERGE_LOCK, 0)
+
+
+@numba.njit(cache=True, inline="always")
+def _take_buffer(pool_free):
+    """A free splat buffer, waiting for one if need be (see the module docstring)."""
+    while True:
+        for b in range(pool_free.shape[0]):
+            if _compare_exchange(pool_free, b, 1, 0) == 1:
+                return b
+
+
+@numba.njit(cache=True, inline="always")
+def _touch(mark, pixels, n, pix):
+    """Note that the chunk splatted into pix; returns the number of pixels noted."""
+    if mark[pix] == 0:
+        mark[pix] = 1
+        pixels[n] = pix
+        return n + 1
+    return n
+
+
+@numba.njit(cache=True, nogil=True)
 def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, independent,
-                  enabled, counter, tech, splat, own, image_splat, cross, n_bad):
-    """Render chunks c = _take(counter) … until c ≥ n_chunks (see :func:`render_pass`)."""
+                  enabled, sync, published, pool_free, pool_splat, pool_image, pool_pixels,
+                  pool_count, pool_mark, tech, own, cross, splat, image_splat, n_bad):
+    """Render chunks until none is left (see :func:`render_pass` and the module docstring)."""
     P = sd.cam_pixels
-    n_chunks = splat.shape[0]
-    K = kmax + 1
+    n_chunks = published.shape[0]
+    Kn = kmax - kmin + 1   # lengths kmin … kmax at kk = k − kmin; kk = Kn: all of them
     S = kmax + 2
     maxv = kmax + 1
     sdr = scene_ref(sd)
@@ -98,18 +217,25 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     en = borrow(enabled)
     state_owned = np.zeros(1, dtype=np.uint64)
     state = borrow(state_owned)
-    # a pixel's sums: techniques [4, K, S], own [2, K+1], cross [2, K+1]; a unit's A
-    acc_t = np.zeros((4, K, S))
-    acc_o = np.zeros((2, K + 1))
-    acc_x = np.zeros((2, K + 1))
-    A = np.zeros(K + 1)
-    lists_owned = (np.zeros(2 * K, dtype=np.int64), np.zeros(2 * K),
+    # a pixel's sums: techniques [4, Kn, S], own [2, Kn+1], cross [2, Kn+1]; a unit's A
+    acc_t = np.zeros((4, Kn, S))
+    acc_o = np.zeros((2, Kn + 1))
+    acc_x = np.zeros((2, Kn + 1))
+    A = np.zeros(Kn + 1)
+    lists_owned = (np.zeros(2 * Kn, dtype=np.int64), np.zeros(2 * Kn),
                    np.zeros(2, dtype=np.int64), np.zeros(2))
     spl_pix, spl_val, len_pix, len_val = borrow(lists_owned)
     while True:
-        c = _take(counter)
+        b = _take_buffer(pool_free)
+        c = _fetch_add(sync, NEXT_CHUNK)
         if c >= n_chunks:
+            _store(pool_free, b, 1)
             break
+        sb = pool_splat[b]
+        ib = pool_image[b]
+        touched = pool_pixels[b]
+        mark = pool_mark[b]
+        n_touched = 0
         for j in range(c, P, n_chunks):
             acc_t[:] = 0.0
             acc_o[:] = 0.0
@@ -125,6 +251,7 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                 A[:] = 0.0
                 n_spl = 0
                 for k in range(kmin, kmax + 1):
+                    kk = k - kmin
                     n_len = 0
                     for s in range(k + 2):
                         if not en[k, s]:
@@ -148,46 +275,51 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                             n_bad[c] += 1
                             continue
                         if splats(k, s):
-                            splat[c, 0, k, t, pix] += v
-                            splat[c, 1, k, t, pix] += v * v
-                            splat[c, 2, k, t, pix] += wv
-                            splat[c, 3, k, t, pix] += wv * wv
+                            n_touched = _touch(mark, touched, n_touched, pix)
+                            sb[0, kk, t, pix] += v
+                            sb[1, kk, t, pix] += v * v
+                            sb[2, kk, t, pix] += wv
+                            sb[3, kk, t, pix] += wv * wv
                             n_len = _add_splat(len_pix, len_val, n_len, pix, wv)
                             n_spl = _add_splat(spl_pix, spl_val, n_spl, pix, wv)
                         else:
-                            acc_t[0, k, s] += v
-                            acc_t[1, k, s] += v * v
-                            acc_t[2, k, s] += wv
-                            acc_t[3, k, s] += wv * wv
-                            A[k] += wv
+                            acc_t[0, kk, s] += v
+                            acc_t[1, kk, s] += v * v
+                            acc_t[2, kk, s] += wv
+                            acc_t[3, kk, s] += wv * wv
+                            A[kk] += wv
                     # the combined image of length k
-                    acc_o[0, k] += A[k]
-                    acc_o[1, k] += A[k] * A[k]
-                    A[K] += A[k]
+                    acc_o[0, kk] += A[kk]
+                    acc_o[1, kk] += A[kk] * A[kk]
+                    A[Kn] += A[kk]
                     for q in range(n_len):
-                        image_splat[c, 0, k, len_pix[q]] += len_val[q]
-                        image_splat[c, 1, k, len_pix[q]] += len_val[q] * len_val[q]
+                        ib[0, kk, len_pix[q]] += len_val[q]
+                        ib[1, kk, len_pix[q]] += len_val[q] * len_val[q]
                         if len_pix[q] == j:
-                            acc_x[0, k] += A[k] * len_val[q]
-                            acc_x[1, k] += len_val[q]
+                            acc_x[0, kk] += A[kk] * len_val[q]
+                            acc_x[1, kk] += len_val[q]
                 # the combined image of all lengths
-                acc_o[0, K] += A[K]
-                acc_o[1, K] += A[K] * A[K]
+                acc_o[0, Kn] += A[Kn]
+                acc_o[1, Kn] += A[Kn] * A[Kn]
                 for q in range(n_spl):
-                    image_splat[c, 0, K, spl_pix[q]] += spl_val[q]
-                    image_splat[c, 1, K, spl_pix[q]] += spl_val[q] * spl_val[q]
+                    ib[0, Kn, spl_pix[q]] += spl_val[q]
+                    ib[1, Kn, spl_pix[q]] += spl_val[q] * spl_val[q]
                     if spl_pix[q] == j:
-                        acc_x[0, K] += A[K] * spl_val[q]
-                        acc_x[1, K] += spl_val[q]
+                        acc_x[0, Kn] += A[Kn] * spl_val[q]
+                        acc_x[1, Kn] += spl_val[q]
             # pixel j is this chunk's alone: its sums go to the shared images once
             for a in range(4):
-                for k in range(K):
+                for kk in range(Kn):
                     for s in range(S):
-                        tech[a, k, s, j] += acc_t[a, k, s]
+                        tech[a, kk, s, j] += acc_t[a, kk, s]
             for a in range(2):
-                for k in range(K + 1):
-                    own[a, k, j] += acc_o[a, k]
-                    cross[a, k, j] += acc_x[a, k]
+                for kk in range(Kn + 1):
+                    own[a, kk, j] += acc_o[a, kk]
+                    cross[a, kk, j] += acc_x[a, kk]
+        pool_count[b] = n_touched
+        _store(published, c, b)
+        merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels,
+                        pool_count, pool_mark, splat, image_splat)
     hold(sub_owned)
     hold(mis_owned)
     hold(lists_owned)
@@ -224,32 +356,38 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
     computed over the enabled techniques only.  Runs on ``numba.get_num_threads()``
     threads (see the module docstring); the result does not depend on their number.
 
-    Returns a tuple of arrays (K = kmax + 1, S = kmax + 2, P pixels, C chunks):
-      tech [4, K, S, P]     per-pixel techniques (t ≥ 2, s = 0): Σ unweighted, Σ its
-                            square, Σ weighted, Σ its square, indexed [., k, s, j]
-      splat [C, 4, K, 2, P] the same for t = 1 (index 1) and t = 0 (index 0)
-      own [2, K+1, P]       Σ A and Σ A² per length (index kmax+1: all lengths)
-      image_splat [C, 2, K+1, P]  Σ B_j and Σ B_j²
-      cross [2, K+1, P]     over the units of pixel j: Σ A·B_j and Σ B_j (B_j: what the
+    Returns a tuple of arrays (Kn = kmax − kmin + 1 lengths, indexed k − kmin;
+    S = kmax + 2, P pixels, C chunks):
+      tech [4, Kn, S, P]    per-pixel techniques (t ≥ 2, s = 0): Σ unweighted, Σ its
+                            square, Σ weighted, Σ its square, indexed [., k − kmin, s, j]
+      splat [4, Kn, 2, P]   the same for t = 1 (index 1) and t = 0 (index 0)
+      own [2, Kn+1, P]      Σ A and Σ A² per length (index Kn: all lengths)
+      image_splat [2, Kn+1, P]  Σ B_j and Σ B_j²
+      cross [2, Kn+1, P]    over the units of pixel j: Σ A·B_j and Σ B_j (B_j: what the
                             unit splats into its own pixel)
       n_bad [C]             non-finite estimates (there must be none)
     """
     P = int(sd.cam_pixels)
     n_chunks = int(n_chunks)
-    K = int(kmax) + 1
+    Kn = int(kmax) - int(kmin) + 1
     S = int(kmax) + 2
-    tech = np.zeros((4, K, S, P))
-    splat = np.zeros((n_chunks, 4, K, 2, P))
-    own = np.zeros((2, K + 1, P))
-    image_splat = np.zeros((n_chunks, 2, K + 1, P))
-    cross = np.zeros((2, K + 1, P))
+    n = max(1, min(_threads(), n_chunks))
+    B = 2 * n
+    tech = np.zeros((4, Kn, S, P))
+    splat = np.zeros((4, Kn, 2, P))
+    own = np.zeros((2, Kn + 1, P))
+    image_splat = np.zeros((2, Kn + 1, P))
+    cross = np.zeros((2, Kn + 1, P))
     n_bad = np.zeros(n_chunks, dtype=np.int64)
-    counter = np.zeros(1, dtype=np.int64)
+    sync = np.zeros(3, dtype=np.int64)
+    published = np.full(n_chunks, -1, dtype=np.int64)
+    pool = (np.ones(B, dtype=np.int64), np.zeros((B, 4, Kn, 2, P)), np.zeros((B, 2, Kn + 1, P)),
+            np.zeros((B, P), dtype=np.int64), np.zeros(B, dtype=np.int64),
+            np.zeros((B, P), dtype=np.uint8))
     # fixed argument types: one compiled signature whatever the caller passes
     args = (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
             float(beta), bool(independent), np.ascontiguousarray(enabled, dtype=np.bool_),
-            counter, tech, splat, own, image_splat, cross, n_bad)
-    n = max(1, min(_threads(), n_chunks))
+            sync, published, *pool, tech, own, cross, splat, image_splat, n_bad)
     if n == 1:
         render_chunks(*args)
     else:
@@ -257,4 +395,6 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
         render_chunks(*args)
         for f in futures:
             f.result()
+    if sync[NEXT_MERGE] != n_chunks:
+        raise RuntimeError(f"internal error: {int(sync[NEXT_MERGE])} of {n_chunks} chunks merged")
     return tech, splat, own, image_splat, cross, n_bad
