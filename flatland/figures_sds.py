@@ -64,7 +64,7 @@ LAMP_NAME = "lamp"
 
 def pool_scene() -> Scene:
     """The built-in pool (segment lamp of length 0.02, pinhole camera)."""
-    from .scenefile import load_scene
+    from .scene import load_scene
     return load_scene("pool")
 
 

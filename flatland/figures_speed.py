@@ -103,7 +103,7 @@ class _threads:
 def ceiling_lit_cornell() -> Scene:
     """The Cornell box with its light lowered to y = 0.7, shortened to 0.3 and turned
     to shine up (its back side), at the same power: the room sees only the lit ceiling."""
-    from .scenefile import load_scene
+    from .scene import load_scene
     sc = load_scene("cornell")
     i, sh = next((i, s) for i, s in enumerate(sc.shapes) if sc.materials[s.materials[0]].emission > 0)
     m = sc.materials[sh.materials[0]]
@@ -121,7 +121,7 @@ def ceiling_lit_cornell() -> Scene:
 def scene_by_name(name: str) -> Scene:
     if name == "cornell_up":
         return ceiling_lit_cornell()
-    from .scenefile import load_scene
+    from .scene import load_scene
     return load_scene(name)
 
 

@@ -1,4 +1,4 @@
-"""Figures: Veach's MIS scene in flatland (scenes/veach_mis.toml), path length k = 2.
+"""Figures: Veach's MIS scene in flatland (scene/builtin/veach_mis.toml), path length k = 2.
 
 Two techniques sample the paths light → plate → camera:
 

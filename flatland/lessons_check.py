@@ -928,7 +928,7 @@ _MIS_SCENES = (("cornell", 2), ("cornell", 3), ("cornell", 4), ("furnace", 3), (
 
 def _load_check_scene(name):
     from .reference import scenes as ref
-    from .scenefile import load_scene
+    from .scene import load_scene
     if name in ("point_light_floor", "light_two_walls", "mirror_lamp"):
         return getattr(ref, name)(pixels=8)
     return load_scene(name).with_camera(pixels=8)

@@ -248,7 +248,7 @@ def test_variance_table_is_deterministic():
 
 
 def test_veach_mis_geometry():
-    """scenes/veach_mis.toml: every plate shows every light (the light's mirror image lands on
+    """scene/builtin/veach_mis.toml: every plate shows every light (the light's mirror image lands on
     the plate, in order: sharpest plate first, smallest light first), no light is in view,
     and the lights have equal power."""
     from flatland import load_scene

@@ -8,10 +8,10 @@ import tomllib
 import numpy as np
 import pytest
 
-from flatland import scenefile
 from flatland.errors import SceneError
-from flatland.scene import CAMERA_TYPES, MATERIAL_TYPES, Scene
-from flatland.scenefile import builtin_names, load_scene, scene_from_dict
+from flatland.scene import (CAMERA_TYPES, MATERIAL_TYPES, Scene, builtin_names, load_scene,
+                            scene_from_dict)
+from flatland.scene import file as scenefile
 
 BUILTINS = ("cornell", "furnace", "furnace_nonconvex", "glossy_plates", "pool", "thin_lens", "veach_mis")
 ENCLOSURES = ("furnace", "furnace_nonconvex", "cornell")

@@ -1,13 +1,13 @@
 """Scene files: TOML in, a validated :class:`~flatland.scene.Scene` out.
 
 The format is documented in ``docs/scene_format.md``; the built-in scenes in
-``flatland/scenes/*.toml`` are examples of every part of it.
+``flatland/scene/builtin/*.toml`` are examples of every part of it.
 
 This module checks what only the file format knows: the layout of the tables, which
 keys exist, which keys apply to which type (``ior`` on a dielectric, not on a diffuse
 material), which are required, and that strings and booleans are strings and
 booleans.  The values themselves (finite numbers, ranges, point pairs, segment
-lengths, material references) are checked by the dataclasses of :mod:`flatland.scene`;
+lengths, material references) are checked by the dataclasses of :mod:`flatland.scene.model`;
 their :class:`SceneError` is re-raised here with the file and the TOML place in front,
 e.g. ``cornell.toml: shapes[2] (name 'floor'), segment 0: zero-length segment ...``.
 Defaults for optional keys are the dataclasses' defaults.
@@ -22,10 +22,10 @@ import re
 import tomllib
 from pathlib import Path
 
-from .errors import SceneError
-from .scene import CAMERA_TYPES, MATERIAL_TYPES, Camera, Material, PointLight, Scene, Shape
+from ..errors import SceneError
+from .model import CAMERA_TYPES, MATERIAL_TYPES, Camera, Material, PointLight, Scene, Shape
 
-SCENE_DIR = Path(__file__).resolve().parent / "scenes"
+SCENE_DIR = Path(__file__).resolve().parent / "builtin"
 
 LIGHT_TYPES = ("point", "segment")
 
@@ -54,7 +54,7 @@ _LIGHT_KEYS = {
 
 
 def builtin_names() -> list[str]:
-    """The names of the built-in scenes (``flatland/scenes/<name>.toml``), sorted."""
+    """The names of the built-in scenes (``flatland/scene/builtin/<name>.toml``), sorted."""
     return sorted(p.stem for p in SCENE_DIR.glob("*.toml"))
 
 
@@ -237,7 +237,7 @@ def _place(array: str, i: int, table: dict) -> str:
 
 
 def _relocated(err: SceneError, src: str, place: str, inner: str) -> SceneError:
-    """``err`` raised by scene.py at ``inner[, detail]``, moved to ``src: place[, detail]``."""
+    """``err`` raised by the model (scene/model.py) at ``inner[, detail]``, moved to ``src: place[, detail]``."""
     if err.where.startswith(inner):
         rest = err.where[len(inner):]
     else:
