@@ -11,7 +11,7 @@ The public API:
 """
 
 from .errors import SceneError
-from .render import TechniqueImages, render_techniques
+from .integrators.bpt import TechniqueImages, render_techniques
 from .scene import (Camera, Material, PointLight, Scene, Shape, builtin_names, compile_scene,
                     load_scene)
 

@@ -52,7 +52,7 @@ def machine() -> dict:
 
 def _time_render(scene, sd, k_min, k_max, spp, techniques=None, independent=False, repeats=3):
     """Best of ``repeats`` wall-clock seconds of one render (kernels already compiled)."""
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     best = np.inf
     for r in range(repeats):
         t0 = time.perf_counter()
@@ -121,7 +121,7 @@ def thread_speedup(name="cornell", k=4, quick=False) -> dict:
     """
     import numba
     from . import load_scene
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     from .scene import compile_scene
     scene = load_scene(name)
     sd = compile_scene(scene)
@@ -180,7 +180,7 @@ print("MAXRSS_KB", peak)
 # the same render through the Python API: start-up without the command line's imports
 _API = """
 from flatland import load_scene
-from flatland.render import render_techniques
+from flatland.integrators.bpt import render_techniques
 render_techniques(load_scene("cornell"), length=4, spp=64)
 """
 

@@ -114,7 +114,7 @@ def _load(args):
 
 def _bpt(args) -> int:
     from .output import save_bpt
-    from .render import compare_reuse, render_bpt
+    from .integrators.bpt import compare_reuse, render_bpt
 
     _check_out(args.out)
     scene = _load(args)
@@ -165,7 +165,7 @@ def _techniques(args) -> int:
 
 def _render(args) -> int:
     from .output import save_result
-    from .render import render_techniques
+    from .integrators.bpt import render_techniques
 
     _check_out(args.out)
     scene = _load(args)

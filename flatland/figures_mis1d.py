@@ -1,4 +1,4 @@
-"""Figure: MIS in one dimension (the course's first MIS slide), from :mod:`flatland.mis1d`.
+"""Figure: MIS in one dimension (the course's first MIS slide), from :mod:`flatland.integrators.mis1d`.
 
 ``write(out_dir)`` draws ``mis1d.png``: the integrand and the two pdfs (log scale, so
 that p_a's thin tail under the spike shows), the balance and power weights, the value
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import mis1d
+from .integrators import mis1d
 
 LABELS = {"a": "p_a alone", "b": "p_b alone", "one_sample": "one-sample MIS  f / ((p_a+p_b)/2)",
           "balance": "multi-sample, balance", "power": "multi-sample, power (β = 2)"}

@@ -436,7 +436,7 @@ def caustic_path(scene: Scene, pixel: int | None = None, n_angles: int = 20001) 
 # =====================================================================================
 
 def _warm():
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     sc = with_point_light(pool_scene()).with_camera(pixels=4)
     render_bpt(sc, 1, 2, spp=1, seed=0)
 
@@ -451,7 +451,7 @@ def zero_check(scene: Scene, spp: int, seed: int, mask: np.ndarray, lengths=CHEC
     area light and t = 0 without a lens; the connections are zeroed path by path, by
     the delta flags of their end points), plus ``result``, the render itself.
     """
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     t0 = time.perf_counter()
     r = render_bpt(scene, 1, max(lengths), spp=spp, seed=seed)
     out = {"spp": spp, "seed": seed, "seconds": time.perf_counter() - t0, "lengths": {}}
@@ -505,7 +505,7 @@ def sweep(kind: str, sizes, spp, seeds, mask: np.ndarray, base: Scene | None = N
       technique over the caustic pixels (exactly 0) and the relative variance of
       the combined image per pixel sample.
     """
-    from .render import render_techniques
+    from .integrators.bpt import render_techniques
     base = pool_scene() if base is None else base
     sizes = [float(x) for x in sizes]
     per_size = lambda v: [int(v)] * len(sizes) if np.ndim(v) == 0 else [int(x) for x in v]
@@ -631,7 +631,7 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
     constructed L S D S E path) and ``seconds``.  ``_results`` holds render results
     for the figures (not data: :func:`write` drops it).
     """
-    from .render import render_techniques
+    from .integrators.bpt import render_techniques
     cfg = SETTINGS[bool(quick)]
     t_start = time.perf_counter()
     _warm()
@@ -659,7 +659,7 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
 
     # images for the figures: the shipped lamp (0.02) and a thin lens, every technique,
     # and the remaining technique alone at a few sizes, all at one spp
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     n = cfg["strip_spp"]
     bpt_lamp = render_bpt(base, 1, max(CHECK_LENGTHS), spp=n, seed=seed + 7)
     bpt_lens = render_bpt(with_thin_lens(pl, 0.02, focus), 1, max(CHECK_LENGTHS), spp=n,

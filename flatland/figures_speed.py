@@ -22,7 +22,7 @@ own), and the MIS combinations (balance, power; sub-path reuse).  All lengths 1 
 and single technique families (s = 0 only: path tracing without next-event
 estimation; t = 1 only: light tracing).
 
-Time is wall-clock seconds of :func:`flatland.render.render_bpt` with warm kernels
+Time is wall-clock seconds of :func:`flatland.integrators.bpt.render_bpt` with warm kernels
 (time.perf_counter; the best of a few repeats, since other work on the machine can
 only slow a render down).  Times to 1 % are extrapolated from a fit
 RMSE = c / sqrt(t) to the measured points: t₁ % = (c / 0.01)².  A method whose error
@@ -136,7 +136,7 @@ SCENE_TITLES = {"cornell": "Cornell box (light shines down)",
 
 def warm_up():
     """Compile (or load) every kernel the measurements use, on a tiny render."""
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     sc = scene_by_name("cornell").with_camera(pixels=4)
     render_bpt(sc, 1, 3, spp=1, seed=0)
     render_bpt(sc, 1, 3, spp=1, seed=0, techniques="pt")
@@ -156,7 +156,7 @@ def timed(fn, repeats: int = 1):
 
 def reference(scene: Scene, spp: int, seed: int, max_length: int = MAX_LENGTH, sd=None):
     """The converged reference: BPT (balance) over lengths 1 … K, cached for the run."""
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     key = (repr(scene), max_length, spp, seed)
     if key not in _REFERENCES:
         sd = compile_scene(scene) if sd is None else sd
@@ -180,7 +180,7 @@ def rel_rms(stderr, ref) -> float:
 def configurations(scene: Scene, k: int, K: int = MAX_LENGTH) -> list[dict]:
     """What is measured: per-technique (length k), MIS (length k), full-image methods."""
     from .output import technique_label
-    from .render import can_sample
+    from .integrators.bpt import can_sample
     able = can_sample(scene, k)
     out = []
     for s in range(k + 2):
@@ -257,7 +257,7 @@ def convergence_many(scene: Scene, sd, ref, cfgs, spps, seed: int, repeats: int)
     same every time: same seed).  CPU seconds (time.process_time) are kept beside
     the wall-clock ones as a check.
     """
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     runs = {}
     for rep in range(max(1, repeats)):
         for ci, cfg in enumerate(cfgs):
@@ -343,7 +343,7 @@ def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = 
     sub-paths for every sample; ``independent=True`` with only the t = 0 technique of
     length K traces exactly those light sub-paths and nothing else).
     """
-    from .render import render_bpt
+    from .integrators.bpt import render_bpt
     run = lambda spp, tech=None, mis="balance", ind=False: render_bpt(
         scene, 1, K, spp=int(spp), seed=seed, mis=mis, compiled=sd, techniques=tech,
         independent=ind)

@@ -196,9 +196,9 @@ def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
     """
     from .kernels.bsdf import is_delta
     from .kernels.diagnostics import sample_technique_paths
-    from .render import _heuristic
+    from .integrators.bpt import heuristic_code
 
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
     k = length
     lo, hi = scene.bounds()
@@ -336,9 +336,9 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
     Either may be None if the scene has no such path.
     """
     from .kernels.diagnostics import sample_technique_paths
-    from .render import _heuristic
+    from .integrators.bpt import heuristic_code
 
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
     k, s2 = MIS_LENGTH, MIS_TECHNIQUE
     lo, hi = scene.bounds()
@@ -1015,16 +1015,16 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
 
     ``length`` is the length of the example path of ``all_techniques.png`` and, by
     default, the longest row K of the table (``max_length`` overrides K).  The table
-    comes from one :func:`~flatland.render.render_bpt` call over k = 1 … K with
+    comes from one :func:`~flatland.integrators.bpt.render_bpt` call over k = 1 … K with
     ``spp`` samples per pixel; the other two figures from a few sampled or
     constructed paths (fixed seeds derived from ``seed``).  Returns the paths written.
     """
-    from .render import _check_settings, _heuristic, render_bpt
+    from .integrators.bpt import check_settings, heuristic_code, render_bpt
 
     K = length if max_length is None else max_length
-    _check_settings(length, spp, seed)
-    _check_settings(K, spp, seed)
-    _heuristic(mis, beta)
+    check_settings(length, spp, seed)
+    check_settings(K, spp, seed)
+    heuristic_code(mis, beta)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise SceneError("--out", f"{str(out)!r} is a file; give a directory")

@@ -28,7 +28,7 @@ import numpy as np
 
 from .figures_vpl import draw_strips, label_surfaces, scene_thumbnail, surface_runs
 from .output import auto_white
-from .render import render_techniques
+from .integrators.bpt import render_techniques
 
 SCENE = "veach_mis"
 BSDF_COLOR = "#2166ac"

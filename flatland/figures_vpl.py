@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from .output import auto_white, srgb
-from .render import render_bpt
+from .integrators.bpt import render_bpt
 from .scene import Material, Scene, compile_scene
-from .vpl import render_vpl
+from .integrators.vpl import render_vpl
 
 KMIN, KMAX = 3, 4
 GLOSSY_EXPONENT = 1000.0

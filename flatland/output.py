@@ -159,7 +159,7 @@ def technique_label(s: int, t: int) -> str:
 
 
 def technique_strips(result, which: str = "unweighted") -> list[Strip]:
-    """One strip per technique of a :class:`~flatland.render.TechniqueImages`."""
+    """One strip per technique of a :class:`~flatland.integrators.bpt.TechniqueImages`."""
     out = []
     for i, s in enumerate(result.s):
         values = getattr(result, which)[i] if result.can_sample[i] else None
@@ -202,7 +202,7 @@ def technique_figure(result) -> Image.Image:
 
 
 def save_bpt(result, path: str | Path, scene_name: str) -> Path:
-    """Write a :class:`~flatland.render.BPTImages` as .npz or .png (one strip per length)."""
+    """Write a :class:`~flatland.integrators.bpt.BPTImages` as .npz or .png (one strip per length)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix == ".npz":

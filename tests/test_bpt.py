@@ -13,7 +13,7 @@ from flatland import load_scene
 from flatland.reference import scenes as ref_scenes
 from flatland.reference.furnace import furnace_value
 from flatland.reference.quadrature import quadrature_image_with_error
-from flatland.render import render_bpt
+from flatland.integrators.bpt import render_bpt
 
 from stats import assert_image_matches
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from flatland import Camera, Material, PointLight, Scene, Shape
-from flatland.render import render_lengths
+from flatland.integrators.bpt import render_lengths
 
 SCENE = Scene(
     camera=Camera(position=(0.0, -0.8), look_at=(0.0, 1.0), fov=90, pixels=24, type="thin_lens",

@@ -40,7 +40,7 @@ from flatland.kernels.techniques import connection
 from flatland.mis_reference import PathPdfs, reference_weights
 from flatland.reference.furnace import furnace_value
 from flatland.reference.quadrature import quadrature_image_with_error
-from flatland.render import render_bpt
+from flatland.integrators.bpt import render_bpt
 from flatland.testing import chi2_sf, z_score
 
 HEURISTIC_NAMES = list(HEURISTICS)          # balance, power, max, uniform, none

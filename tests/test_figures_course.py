@@ -2,7 +2,7 @@
 behind them say what the figures claim.
 
 The command runs once for the module (it takes a minute or two); the statistical
-checks read its index.json.  The unit tests of flatland/mis1d.py are fast and
+checks read its index.json.  The unit tests of flatland/integrators/mis1d.py are fast and
 independent of it.
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from flatland import mis1d
+from flatland.integrators import mis1d
 from flatland.testing import chi2_counts, integrate_bins
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -108,7 +108,7 @@ def test_clamped_render_is_darker_by_what_the_curve_says(figures, key):
     """An independent clamped render (another seed: in the figure run, and here again)
     is darker than the converged reference, by the curve's amount within the errors."""
     from flatland.figures_vpl import KMAX, KMIN, vpl_scenes
-    from flatland.vpl import render_vpl
+    from flatland.integrators.vpl import render_vpl
     d = figures[1]["figures"]["vpl"]["data"][key]
     c, chk, ref = d["curve"], d["check"], d["reference"]
     q = c["thresholds"].index(chk["threshold"])
@@ -173,7 +173,7 @@ def test_veach_pattern(figures):
     assert r["balance"] < min(r["bsdf"], r["light"]) and r["power"] < min(r["bsdf"], r["light"])
 
 
-# --- unit tests of flatland/mis1d.py (fast) ---------------------------------------------
+# --- unit tests of flatland/integrators/mis1d.py (fast) ---------------------------------------------
 
 PR = mis1d.Problem()
 

@@ -8,7 +8,7 @@ import pytest
 
 from flatland import figures_sds as sds
 from flatland import figures_speed as speed
-from flatland.render import render_techniques
+from flatland.integrators.bpt import render_techniques
 
 
 @pytest.fixture(scope="module")

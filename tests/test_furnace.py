@@ -10,7 +10,7 @@ import pytest
 
 from flatland import Camera, Material, Scene, Shape, load_scene
 from flatland.reference.furnace import furnace_value
-from flatland.render import render_lengths
+from flatland.integrators.bpt import render_lengths
 
 from stats import assert_techniques_match
 

@@ -348,7 +348,7 @@ def test_a_crash_in_the_students_code_is_reported_with_its_input():
 # ------------------------------------------------------- the references agree with flatland
 
 def test_heuristic_references_agree_with_mis1d():
-    from flatland import mis1d
+    from flatland.integrators import mis1d
     pr = mis1d.Problem()
     x = np.linspace(0, 1, 101)
     pa, pb = pr.p_a(x), pr.p_b(x)

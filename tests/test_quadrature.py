@@ -19,7 +19,7 @@ from flatland.reference import quadrature, scenes
 from flatland.reference.furnace import furnace_value
 from flatland.reference.quadrature import (MAX_LENGTH, quadrature_image,
                                            quadrature_image_with_error)
-from flatland.render import render_bpt
+from flatland.integrators.bpt import render_bpt
 from flatland.scene import Camera, Material, PointLight, Scene, Shape
 
 

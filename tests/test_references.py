@@ -11,7 +11,7 @@ import pytest
 
 from flatland.reference import scenes
 from flatland.reference.quadrature import quadrature_image_with_error
-from flatland.render import render_lengths
+from flatland.integrators.bpt import render_lengths
 
 from stats import assert_techniques_match
 

@@ -13,8 +13,8 @@ from flatland import load_scene
 from flatland.reference import scenes as ref_scenes
 from flatland.reference.furnace import furnace_value
 from flatland.reference.quadrature import quadrature_image_with_error
-from flatland.render import render_techniques
-from flatland.vpl import render_vpl
+from flatland.integrators.bpt import render_techniques
+from flatland.integrators.vpl import render_vpl
 
 CLAMPS = [np.inf, 3.0, 0.3]
 

@@ -53,7 +53,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import SceneError
-from ..render import TechniqueImages, _heuristic, render_techniques
+from ..integrators.bpt import TechniqueImages, heuristic_code, render_techniques
 from ..scene import Material, PointLight, Scene, Shape, compile_scene
 
 #: at most this many pixel samples (pixels × spp) in one progressive pass
@@ -298,7 +298,7 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
     from ..kernels.diagnostics import sample_technique_paths
     from ..mis_reference import PathPdfs, reference_weights
 
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     k, P = length, sd.cam_pixels
     S = k + 2
     wanted = np.ones(S, bool) if can_sample is None else np.asarray(can_sample, bool)
@@ -401,7 +401,7 @@ class InspectorState:
                  mis: str = "balance", spp: int = 1024, seed: int = 0, beta: float = 2.0,
                  first_spp: int | None = None, pixel: int | None = None,
                  paths_per_technique: int = 3, max_pairs: int = 16384):
-        _heuristic(mis, beta)
+        heuristic_code(mis, beta)
         self.base_scene = scene
         self.lights, self._light_shapes = _light_specs(scene)
         self.seed = int(seed)
@@ -499,7 +499,7 @@ class InspectorState:
         self._path_index = None
 
     def set_mis(self, name: str):
-        _heuristic(name, self.beta)
+        heuristic_code(name, self.beta)
         if name != self.mis:
             self.mis = name
             self._reset()
@@ -624,7 +624,7 @@ class InspectorState:
     @property
     def pixel_paths(self) -> PixelPaths:
         if self._pixel_paths is None:
-            from ..render import can_sample
+            from ..integrators.bpt import can_sample
             self._pixel_paths = compute_pixel_paths(
                 self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
                 self.paths_per_technique, max_pairs=self.max_pairs,
@@ -648,7 +648,7 @@ class InspectorState:
     def suggest_pixel(self, candidates: int = 5) -> int:
         """A pixel worth inspecting: among a few evenly spread, lit pixels, the one where the
         most techniques that can sample the scene found a path (ties: the brightest)."""
-        from ..render import can_sample
+        from ..integrators.bpt import can_sample
         im = self.images()
         P, able = self.n_pixels, can_sample(self.scene, self.length)
         order = np.argsort(-im.image, kind="stable")

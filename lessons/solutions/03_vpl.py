@@ -40,8 +40,8 @@ import numpy as np
 from flatland import lessons_check as lc
 from flatland import load_scene, render_techniques
 from flatland.reference.furnace import furnace_value
-from flatland.render import render_bpt
-from flatland.vpl import render_vpl
+from flatland.integrators.bpt import render_bpt
+from flatland.integrators.vpl import render_vpl
 
 plt = lc.pyplot()
 
@@ -191,7 +191,7 @@ lc.show(fig, "furnace_vpl")
 # %% [markdown]
 # ## 3. Clamping in the Cornell box: the bias as the threshold falls
 #
-# `flatland.vpl.render_vpl` is the same algorithm in the engine (any scene,
+# `flatland.integrators.vpl.render_vpl` is the same algorithm in the engine (any scene,
 # visibility, lengths 2 … 4 here), with independent *replicas* of the whole VPL set
 # to get honest standard errors.  The reference is bidirectional path tracing of the
 # same lengths.

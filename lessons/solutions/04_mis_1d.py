@@ -18,7 +18,7 @@
 # distributions, each a good match under different conditions."*
 # [Veach & Guibas 1995]
 #
-# Before paths, one dimension.  `flatland.mis1d.Problem` is the course's first MIS
+# Before paths, one dimension.  `flatland.integrators.mis1d.Problem` is the course's first MIS
 # slide: on $[0, 1]$, $f$ is a broad bump plus a narrow spike; technique $a$ (a
 # truncated normal) matches the bump, technique $b$ (a truncated Cauchy) the spike.
 # Each alone has **outliers**: a sample of $a$ that lands in the spike divides a large
@@ -34,7 +34,7 @@
 import numpy as np
 
 from flatland import lessons_check as lc
-from flatland import mis1d
+from flatland.integrators import mis1d
 
 plt = lc.pyplot()
 pr = mis1d.Problem()

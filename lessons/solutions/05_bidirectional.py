@@ -45,7 +45,7 @@ from flatland.figures_techniques import measurement_contribution
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import BALANCE
 from flatland.mis_reference import PathPdfs
-from flatland.render import render_bpt
+from flatland.integrators.bpt import render_bpt
 
 plt = lc.pyplot()
 

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SceneError
-from .scene import Scene, compile_scene
+from ..errors import SceneError
+from ..scene import Scene, compile_scene
 
 
 @dataclass
@@ -68,7 +68,7 @@ def render_vpl(scene: Scene, min_length: int = 2, max_length: int = 4, n_paths: 
     clamps = np.asarray(clamps, dtype=np.float64)
     if clamps.ndim != 1 or not len(clamps) or np.any(~(clamps > 0)):
         raise SceneError("clamps", f"thresholds must be positive numbers (inf = no clamping), got {clamps}")
-    from .kernels.vpl import vpl_render
+    from ..kernels.vpl import vpl_render
     sd = compiled if compiled is not None else compile_scene(scene)
     start = time.perf_counter()
     images, n_vpl = vpl_render(sd, min_length, max_length, n_paths, spp, seed, replicas, clamps)

@@ -1,4 +1,7 @@
-"""The friendly face of the engine: render every technique of a path length.
+"""Bidirectional path tracing: every technique (s, t) of every path length, with MIS.
+
+The friendly face of the engine (kernels/render.py): settings checked, the kernel run
+in fixed passes, sums turned into images with standard errors.
 
 >>> from flatland import load_scene, render_techniques
 >>> result = render_techniques(load_scene("furnace"), length=3, spp=64, seed=1)
@@ -13,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SceneError
-from .scene import Scene, compile_scene
+from ..errors import SceneError
+from ..scene import Scene, compile_scene
 
 #: pixel-samples per kernel call; a fixed constant so that the way a render is cut
 #: into passes (and hence the order of floating-point sums) depends on the settings
@@ -116,7 +119,8 @@ def can_sample(scene: Scene, length: int) -> np.ndarray:
     return out
 
 
-def _check_settings(length: int, spp: int, seed: int, max_length: int = 64):
+def check_settings(length: int, spp: int, seed: int, max_length: int = 64):
+    """Raise :class:`SceneError` (naming the option) unless length, spp and seed are valid."""
     if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or not 1 <= length <= max_length:
         raise SceneError("--length", f"path length must be a whole number in 1 … {max_length}, got {length!r}")
     if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or spp < 1:
@@ -152,7 +156,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
     tech [4, K, S, P], splat [4, K, 2, P], own [2, K+1, P], image_splat [2, K+1, P],
     cross [2, K+1, P].
     """
-    from .kernels.render import render_pass
+    from ..kernels.render import render_pass
 
     P = sd.cam_pixels
     n_chunks = min(P, 64)
@@ -206,8 +210,10 @@ def combined_image(own_sum, own_sq, splat_sum, splat_sq, cross, spp, n_pixels):
     return a_mean + b_mean, np.sqrt(var)
 
 
-def _heuristic(mis: str, beta: float):
-    from .kernels.mis import HEURISTICS
+def heuristic_code(mis: str, beta: float) -> int:
+    """The kernels' code of the MIS heuristic named ``mis`` (kernels/mis.py HEURISTICS);
+    raises :class:`SceneError` for an unknown name or an invalid power exponent ``beta``."""
+    from ..kernels.mis import HEURISTICS
     if mis not in HEURISTICS:
         raise SceneError("--mis", f"unknown heuristic {mis!r}; expected one of {', '.join(HEURISTICS)}")
     if not (isinstance(beta, (int, float)) and np.isfinite(beta) and beta > 0):
@@ -249,11 +255,11 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     estimation): MIS then combines the enabled ones only, and the others' images
     are zero.
     """
-    _check_settings(min_length, spp, seed)
-    _check_settings(max_length, spp, seed)
+    check_settings(min_length, spp, seed)
+    check_settings(max_length, spp, seed)
     if min_length > max_length:
         raise SceneError("--length", f"minimum length {min_length} exceeds maximum {max_length}")
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
     P = sd.cam_pixels
     start = time.perf_counter()
