@@ -20,8 +20,10 @@
 
 The numbers behind the second and third figures come from :func:`example_path`
 and :func:`mis_weights_data`, computed from the definitions
-(:mod:`flatland.mis_reference` for the pdfs, :func:`measurement_contribution` for
-f_j), so tests can check the data rather than pixels.
+(:func:`flatland.reference.contribution.path_numbers`: the pdfs of
+:mod:`flatland.reference.mis`, f_j of
+:func:`~flatland.reference.contribution.measurement_contribution`), so tests can
+check the data rather than pixels.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ from .errors import SceneError
 from .output import BACKGROUND, INK, MUTED, auto_white, font, srgb
 from .scene import Scene, compile_scene
 from .output import paragraph, wrap_text as _wrap
+from .reference.contribution import measurement_contribution, path_numbers
+from .reference.mis import direction_and_distance
 
 #: the path length of the MIS-weight figure (x_0 light, x_1, x_2, x_3 camera)
 MIS_LENGTH = 3
@@ -51,85 +55,6 @@ HEURISTIC_NAMES = {"balance": "balance heuristic", "power": "power heuristic",
 # =====================================================================================
 # the numbers
 # =====================================================================================
-
-def _unit(a, b):
-    d = np.asarray(b, float) - np.asarray(a, float)
-    r = math.hypot(d[0], d[1])
-    return d / r, r
-
-
-def measurement_contribution(sd, pos, seg, light) -> tuple[float, int]:
-    """f_j(x̄) of a path x_0 … x_k whose inner vertices are non-delta, and its pixel j.
-
-    f_j = Le(x_0→x_1) G(x_0↔x_1) ∏_{i=1}^{k−1} f_s(x_{i−1}→x_i→x_{i+1}) G(x_i↔x_{i+1})
-    · W_e(x_{k−1}→x_k), with G = V |cos θ| |cos θ'| / ‖x − x'‖ (CONVENTIONS.md): at a
-    point light |cos θ_0| is 1 (its intensity stands for Le |cos θ_0|), at the camera
-    θ is measured from the view direction.  Returns (0, −1) for a path that carries
-    nothing (blocked, outside the image, a surface seen from the wrong side).
-    """
-    from .kernels.bsdf import bsdf_eval, is_delta
-    from .kernels.camera import camera_importance
-    from .kernels.geometry import visible
-    from .kernels.lights import emitted, light_cos
-    from .kernels.scenedata import POINT_LIGHT
-
-    pos = np.asarray(pos, float)
-    seg = np.asarray(seg, int)
-    k = len(pos) - 1
-    point = sd.light_type[light] == POINT_LIGHT
-    lseg = -1 if point else int(sd.light_seg[light])
-    n0 = np.zeros(2) if point else sd.seg_n[lseg]
-    segs = [lseg] + [int(seg[i]) for i in range(1, k)] + [-1]
-    for i in range(1, k):
-        if segs[i] < 0 or is_delta(sd, sd.seg_mat[segs[i]]):
-            raise ValueError(f"x_{i} is not on a non-delta surface: f_j has a delta there")
-    w, _ = _unit(pos[0], pos[1])
-    f = emitted(sd, light, n0[0], n0[1], w[0], w[1]) * light_cos(sd, light, n0[0], n0[1], w[0], w[1])
-    for i in range(k):
-        w, r = _unit(pos[i], pos[i + 1])
-        if not r > 0 or not visible(sd, pos[i, 0], pos[i, 1], segs[i], pos[i + 1, 0],
-                                    pos[i + 1, 1], segs[i + 1]):
-            return 0.0, -1
-        if i > 0:                                   # |cos| at the start of the edge
-            n = sd.seg_n[segs[i]]
-            f *= abs(n[0] * w[0] + n[1] * w[1])
-        if i + 1 < k:                               # f_s and |cos| at the end
-            n = sd.seg_n[segs[i + 1]]
-            wn, _ = _unit(pos[i + 1], pos[i + 2])
-            f *= abs(n[0] * w[0] + n[1] * w[1]) * bsdf_eval(
-                sd, sd.seg_mat[segs[i + 1]], n[0], n[1], -w[0], -w[1], wn[0], wn[1])
-        else:                                       # the camera
-            d = sd.cam_dir
-            f *= abs(d[0] * w[0] + d[1] * w[1])
-        f /= r
-    w, _ = _unit(pos[k], pos[k - 1])
-    We, pixel = camera_importance(sd, pos[k, 0], pos[k, 1], w[0], w[1])
-    f *= We
-    return (float(f), int(pixel)) if f > 0 else (0.0, -1)
-
-
-def path_numbers(sd, pos, seg, light, heuristic: int, beta: float) -> dict:
-    """Everything the figures print about one path x̄, for every technique s.
-
-    ``pdf[s]`` = p_s(x̄), ``can_sample[s]``, ``weights[s]`` = w_s(x̄) (from
-    :func:`~flatland.mis_reference.reference_weights`), ``unweighted[s]`` = f_j / p_s
-    (technique s's own estimate, 0 where it cannot sample x̄) and
-    ``weighted[s]`` = w_s f_j / p_s; ``f`` = f_j(x̄), ``pixel`` = j.
-    """
-    from .mis_reference import PathPdfs, reference_weights
-
-    path = PathPdfs(sd, pos, seg, light)
-    k = path.k
-    f, pixel = measurement_contribution(sd, pos, seg, light)
-    able = np.array([path.can_sample(s) for s in range(k + 2)])
-    pdf = np.array([path.technique_pdf(s) for s in range(k + 2)])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        unweighted = np.where(able & (pdf > 0), f / np.where(pdf > 0, pdf, 1.0), 0.0)
-    weights = reference_weights(sd, pos, seg, light, heuristic, beta)
-    return dict(pos=np.asarray(pos, float), seg=np.asarray(seg, int), light=int(light), k=k,
-                f=f, pixel=pixel, pdf=pdf, can_sample=able, weights=weights,
-                unweighted=unweighted, weighted=weights * unweighted)
-
 
 def _crossings(pos) -> int:
     """How many pairs of non-adjacent edges of the polyline cross (for nicer examples)."""
@@ -173,8 +98,8 @@ def readability(pos, corners=None) -> float:
                 clear = min(clear, _point_segment_distance(pos[i], pos[j], pos[j + 1]))
     turn = 1.0
     for i in range(1, k):
-        u, _ = _unit(pos[i], pos[i - 1])
-        v, _ = _unit(pos[i], pos[i + 1])
+        u, _ = direction_and_distance(pos[i], pos[i - 1])
+        v, _ = direction_and_distance(pos[i], pos[i + 1])
         angle = math.acos(max(-1.0, min(1.0, float(u @ v))))
         turn = min(turn, angle / (math.pi / 6))
     return clear * min(turn, 1.0) / (1 + 4 * _crossings(pos))
@@ -272,14 +197,14 @@ def _corners(sd):
         if not ok[j]:
             continue
         for P, Q in ((sd.seg_a[j], sd.seg_b[j]), (sd.seg_b[j], sd.seg_a[j])):
-            uj, _ = _unit(P, Q)
+            uj, _ = direction_and_distance(P, Q)
             for i in _point_on_segment(sd, P, tol):
                 if i == j or not ok[i]:
                     continue
                 for end in (sd.seg_a[i], sd.seg_b[i]):
                     if math.hypot(*(end - P)) <= 1e3 * tol:
                         continue
-                    ui, _ = _unit(P, end)
+                    ui, _ = direction_and_distance(P, end)
                     if abs(ui[0] * uj[1] - ui[1] * uj[0]) < 0.3:      # (nearly) straight on
                         continue
                     key = (tuple(np.round(P, 9)), tuple(sorted([(int(i), tuple(np.round(ui, 6))),

@@ -31,7 +31,7 @@ How a mistake is diagnosed
 5. Anything else: the first input where yours and the right answer differ.
 
 The reference answers are flatland's: the MIS weights of paths sampled in the built-in
-scenes come from :func:`flatland.mis_reference.reference_weights`; the camera's
+scenes come from :func:`flatland.reference.mis.reference_weights`; the camera's
 importance and pixel from :func:`flatland.kernels.camera.camera_importance`; the
 other references are the formulas of CONVENTIONS.md, written once below.
 
@@ -941,11 +941,11 @@ def mis_test_paths(per_scene: int = 12):
     Returns a tuple of dicts: scene, k, s (the technique that sampled it), pos, seg,
     light, p_fwd, p_rev, delta, can_sample [k+2], counts [k+2], balance [k+2] and
     power [k+2] (β = 2) — the reference weights of every technique from
-    :func:`flatland.mis_reference.reference_weights`.
+    :func:`flatland.reference.mis.reference_weights`.
     """
     from .kernels.diagnostics import sample_technique_paths
     from .kernels.mis import BALANCE, POWER
-    from .mis_reference import PathPdfs, reference_weights
+    from .reference.mis import PathPdfs, reference_weights
     from .scene import compile_scene
 
     out = []
@@ -1047,7 +1047,7 @@ def check_mis_weight(mis_weight) -> None:
     per-vertex area densities p→(x_i) (``p_fwd``), p←(x_i) (``p_rev``), which
     techniques can sample the path (``can_sample[s']``) and their sample counts
     n_s' (``counts``); β = 1 is the balance heuristic, β = 2 the power heuristic.
-    Checked against :func:`flatland.mis_reference.reference_weights` on paths that
+    Checked against :func:`flatland.reference.mis.reference_weights` on paths that
     flatland's techniques sampled in built-in scenes (diffuse, glossy, water, a
     mirror, point lights, a thin lens), for every technique that can sample each
     path.  Diagnoses: counts ignored, can_sample ignored, inverted or shifted

@@ -37,7 +37,7 @@ from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import HEURISTICS, mis_weight
 from flatland.kernels.scenedata import GLOSSY
 from flatland.kernels.techniques import connection
-from flatland.mis_reference import PathPdfs, reference_weights
+from flatland.reference.mis import PathPdfs, reference_weights
 from flatland.reference.furnace import furnace_value
 from flatland.reference.quadrature import quadrature_image_with_error
 from flatland.integrators.bpt import render_bpt

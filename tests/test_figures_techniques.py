@@ -18,12 +18,11 @@ from PIL import Image, ImageDraw
 
 from flatland import compile_scene, load_scene
 from flatland.draw import draw_path, draw_scene, finish
-from flatland.figures_techniques import (example_path, measurement_contribution,
-                                         mis_weights_data, path_numbers,
-                                         write_technique_figures)
+from flatland.figures_techniques import example_path, mis_weights_data, write_technique_figures
 from flatland.kernels.bsdf import is_delta
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import BALANCE
+from flatland.reference.contribution import measurement_contribution, path_numbers
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("technique_table.png", "all_techniques.png", "mis_weights.png")

@@ -3,7 +3,7 @@
 For random paths sampled in every built-in scene (and the reference scenes), for
 every heuristic, the fast weights (ratios of recorded pdfs along the path,
 kernels/mis.py) must equal the weights computed from scratch from p_s(x̄) for
-every technique (flatland.mis_reference) to 1e-9, and sum to 1 over the
+every technique (flatland.reference.mis) to 1e-9, and sum to 1 over the
 techniques that can sample the path.
 """
 
@@ -13,7 +13,7 @@ import pytest
 from flatland import builtin_names, compile_scene, load_scene
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import HEURISTICS, NONE
-from flatland.mis_reference import PathPdfs, reference_weights
+from flatland.reference.mis import PathPdfs, reference_weights
 from flatland.reference import scenes as ref_scenes
 
 SCENES = {name: load_scene(name).with_camera(pixels=8) for name in builtin_names()}

@@ -1,6 +1,6 @@
 """The pdf that technique s assigns to a path equals the density with which s samples it.
 
-MIS is only right if p_s(x̄) = ∏_{i<s} p→(x_i) ∏_{i≥s} p←(x_i) (flatland.mis_reference,
+MIS is only right if p_s(x̄) = ∏_{i<s} p→(x_i) ∏_{i≥s} p←(x_i) (flatland.reference.mis,
 kernels/mis.py) is the density, in the product area measure dA(x_0) … dA(x_k), of the
 paths that technique s actually builds from its sub-paths.  This is checked by Monte
 Carlo on a binned path space, in small scenes where that space is 2D or 3D:
@@ -43,7 +43,7 @@ import pytest
 from flatland import Camera, Material, Scene, Shape, compile_scene
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.scenedata import DIFFUSE, GLOSSY, THIN_LENS
-from flatland.mis_reference import PathPdfs
+from flatland.reference.mis import PathPdfs
 from flatland.testing import chi2_counts
 
 P_MIN = 1e-4

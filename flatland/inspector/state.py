@@ -39,8 +39,8 @@ same kernels as the renderer (:func:`flatland.kernels.diagnostics.sample_techniq
 and keeps, for every technique s, the first few paths it builds that contribute to
 pixel j (for light tracing, t ≤ 1, the ones that land in j).  For each it records
 the unweighted estimate f_j(x̄)/p_s(x̄), the pdf p_{s'}(x̄) of every technique s'
-computed from scratch (:class:`flatland.mis_reference.PathPdfs`), the MIS weights
-from those pdfs (:func:`flatland.mis_reference.reference_weights`) and the weights of
+computed from scratch (:class:`flatland.reference.mis.PathPdfs`), the MIS weights
+from those pdfs (:func:`flatland.reference.mis.reference_weights`) and the weights of
 the renderer's fast bookkeeping, for comparison.
 """
 
@@ -296,7 +296,7 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
     seeded by (seed, pixel, s).
     """
     from ..kernels.diagnostics import sample_technique_paths
-    from ..mis_reference import PathPdfs, reference_weights
+    from ..reference.mis import PathPdfs, reference_weights
 
     heuristic = heuristic_code(mis, beta)
     k, P = length, sd.cam_pixels

@@ -41,10 +41,10 @@ import numpy as np
 
 from flatland import compile_scene, load_scene, render_techniques
 from flatland import lessons_check as lc
-from flatland.figures_techniques import measurement_contribution
+from flatland.reference.contribution import measurement_contribution
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import BALANCE
-from flatland.mis_reference import PathPdfs
+from flatland.reference.mis import PathPdfs
 from flatland.integrators.bpt import render_bpt
 
 plt = lc.pyplot()
@@ -120,7 +120,7 @@ lc.check_mis_weight(mis_weight)
 #
 # First, your weights on the engine's own paths: take the paths that technique
 # $s = 2$ samples in the Cornell box, compute your weight from their densities
-# (`flatland.mis_reference.PathPdfs` computes $p_\to, p_\leftarrow$ of a path from
+# (`flatland.reference.mis.PathPdfs` computes $p_\to, p_\leftarrow$ of a path from
 # scratch), and compare with the weight the renderer used.
 
 # %%
@@ -145,7 +145,7 @@ print(f"{n_paths} paths of technique s = 2: largest |your weight − the engine'
 # of the floor (every wall is a lamp there), $x_1$ on the ceiling and $x_2$ on the
 # right wall, both a distance $d$ from the corner, $x_3$ the pinhole.  As
 # $d \to 0$, watch every technique's weight, and technique 2's contributions.
-# (`flatland.figures_techniques.measurement_contribution` evaluates $f_j(\bar x)$.)
+# (`flatland.reference.contribution.measurement_contribution` evaluates $f_j(\bar x)$.)
 
 # %%
 furnace = load_scene("furnace").with_camera(pixels=32)

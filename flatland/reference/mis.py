@@ -11,7 +11,8 @@ pdfs the samplers use (``bsdf_pdf``, ``light_pdf_pos``, ``light_pdf_dir``,
 ``delta_measure``), then the weights straight from their definitions.  No ratios,
 no recorded sub-path data: it shares nothing with the fast bookkeeping in
 ``kernels/mis.py`` but the elementary pdfs, so the tests can hold one against the
-other.  Python loops, one path at a time: for tests and the inspector, not renders.
+other.  Python loops, one path at a time: for tests, figures, the lessons and the
+inspector, not renders.
 """
 
 from __future__ import annotations
@@ -20,14 +21,15 @@ import math
 
 import numpy as np
 
-from .kernels.bsdf import bsdf_pdf, delta_measure, delta_pdf_rev, is_delta
-from .kernels.camera import camera_pdf_dir, camera_pdf_pos
-from .kernels.lights import light_pdf_dir, light_pdf_pos
-from .kernels.mis import BALANCE, MAXIMUM, NONE, POWER, UNIFORM
-from .kernels.scenedata import POINT_LIGHT, THIN_LENS
+from ..kernels.bsdf import bsdf_pdf, delta_measure, delta_pdf_rev, is_delta
+from ..kernels.camera import camera_pdf_dir, camera_pdf_pos
+from ..kernels.lights import light_pdf_dir, light_pdf_pos
+from ..kernels.mis import BALANCE, MAXIMUM, NONE, UNIFORM
+from ..kernels.scenedata import POINT_LIGHT, THIN_LENS
 
 
-def _unit(a, b):
+def direction_and_distance(a, b):
+    """(the unit vector from a to b, the distance ‖b − a‖) of a path edge."""
     d = np.asarray(b, float) - np.asarray(a, float)
     r = math.hypot(d[0], d[1])
     return d / r, r
@@ -71,8 +73,8 @@ class PathPdfs:
         sd = self.sd
         m = sd.seg_mat[self.seg[v]]
         n = sd.seg_n[self.seg[v]]
-        wo, _ = _unit(self.pos[v], self.pos[frm])
-        wi, _ = _unit(self.pos[v], self.pos[to])
+        wo, _ = direction_and_distance(self.pos[v], self.pos[frm])
+        wi, _ = direction_and_distance(self.pos[v], self.pos[to])
         if is_delta(sd, m):
             return delta_pdf_rev(sd, m, n[0], n[1], wi[0], wi[1], wo[0], wo[1]) \
                 * delta_measure(sd, m, n[0], n[1], wi[0], wi[1])
@@ -83,7 +85,7 @@ class PathPdfs:
         sd = self.sd
         if i == 0:
             return light_pdf_pos(sd, self.light)
-        w, r = _unit(self.pos[i - 1], self.pos[i])
+        w, r = direction_and_distance(self.pos[i - 1], self.pos[i])
         if i == 1:
             n = self.normal(0)
             pd = light_pdf_dir(sd, self.light, n[0], n[1], w[0], w[1])
@@ -97,7 +99,7 @@ class PathPdfs:
         k = self.k
         if i == k:
             return camera_pdf_pos(sd)
-        w, r = _unit(self.pos[i + 1], self.pos[i])
+        w, r = direction_and_distance(self.pos[i + 1], self.pos[i])
         if i == k - 1:
             pd = camera_pdf_dir(sd, w[0], w[1])
         else:
