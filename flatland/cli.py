@@ -149,7 +149,7 @@ def _techniques(args) -> int:
     import time
 
     from . import load_scene
-    from .figures_techniques import write_technique_figures
+    from .figures.techniques import write_technique_figures
 
     start = time.perf_counter()
     scene = load_scene(args.scene)
@@ -210,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
             from .inspector.view import run as inspect_run
             return inspect_run(args)
         if args.command == "figures":
-            from .figures import run_cli as figures_run
+            from .figures.gallery import run_cli as figures_run
             return figures_run(args)
         if args.command == "scenes":
             from . import builtin_names

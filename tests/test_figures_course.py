@@ -107,7 +107,7 @@ def test_bias_curve_shape(figures, key):
 def test_clamped_render_is_darker_by_what_the_curve_says(figures, key):
     """An independent clamped render (another seed: in the figure run, and here again)
     is darker than the converged reference, by the curve's amount within the errors."""
-    from flatland.figures_vpl import KMAX, KMIN, vpl_scenes
+    from flatland.figures.vpl import KMAX, KMIN, vpl_scenes
     from flatland.integrators.vpl import render_vpl
     d = figures[1]["figures"]["vpl"]["data"][key]
     c, chk, ref = d["curve"], d["check"], d["reference"]
@@ -252,8 +252,8 @@ def test_veach_mis_geometry():
     the plate, in order: sharpest plate first, smallest light first), no light is in view,
     and the lights have equal power."""
     from flatland import load_scene
-    from flatland.figures_veach import highlight_pixels, plates_and_lights
-    from flatland.figures_vpl import pixel_hits, segment_names
+    from flatland.figures.veach import highlight_pixels, plates_and_lights
+    from flatland.figures.vpl import pixel_hits, segment_names
     scene = load_scene("veach_mis")
     pix = highlight_pixels(scene)
     assert (pix >= 0).all()

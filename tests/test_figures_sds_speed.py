@@ -1,13 +1,13 @@
-"""Fast checks of the numbers behind figures_sds (L S D S E in the pool) and
-figures_speed (RMSE against time, equal-time PT against BPT): no drawing."""
+"""Fast checks of the numbers behind figures/sds.py (L S D S E in the pool) and
+figures/speed.py (RMSE against time, equal-time PT against BPT): no drawing."""
 
 import math
 
 import numpy as np
 import pytest
 
-from flatland import figures_sds as sds
-from flatland import figures_speed as speed
+from flatland.figures import sds
+from flatland.figures import speed
 from flatland.integrators.bpt import render_techniques
 
 

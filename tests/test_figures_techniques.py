@@ -17,8 +17,8 @@ import pytest
 from PIL import Image, ImageDraw
 
 from flatland import compile_scene, load_scene
-from flatland.draw import draw_path, draw_scene, finish
-from flatland.figures_techniques import example_path, mis_weights_data, write_technique_figures
+from flatland.figures.draw import draw_path, draw_scene, finish
+from flatland.figures.techniques import example_path, mis_weights_data, write_technique_figures
 from flatland.kernels.bsdf import is_delta
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import BALANCE

@@ -44,8 +44,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 from matplotlib.widgets import RadioButtons, Slider
 
-from ..draw import (CAMERA, CAMERA_FILL, CAMERA_PATH, CONNECTION, DIELECTRIC, DIFFUSE, EMITTER,
-                    EMITTER_EDGE, GLOSSY, GLOW, LIGHT_PATH, MIRROR)
+from ..figures.draw import (CAMERA, CAMERA_FILL, CAMERA_PATH, CONNECTION, DIELECTRIC, DIFFUSE,
+                            EMITTER, EMITTER_EDGE, GLOSSY, GLOW, LIGHT_PATH, MIRROR)
 from ..kernels.mis import HEURISTICS
 from ..output import BACKGROUND, INK, MUTED
 from .state import InspectorState

@@ -37,7 +37,7 @@ import numpy as np
 
 from flatland import PointLight, load_scene, render_techniques
 from flatland import lessons_check as lc
-from flatland.figures_sds import caustic_pixels
+from flatland.figures.sds import caustic_pixels
 
 plt = lc.pyplot()
 pool = load_scene("pool")
@@ -112,7 +112,7 @@ for _, pl, ph in configs:
 # Every technique of length 4, for the lamp as it is (0.02 wide), for a point light of
 # the same power at the same place, and for that point light seen through a thin lens.
 # Marked: the *caustic pixels*, through which every length-4 path is L S D S E —
-# `flatland.figures_sds.caustic_pixels` finds them by casting rays: through the pixel,
+# `flatland.figures.sds.caustic_pixels` finds them by casting rays: through the pixel,
 # into the water, refracted onto the bottom, and reflected off the water into the
 # empty sky (a reflection that met a wall would add L D D S E paths, which
 # connections do sample).

@@ -45,9 +45,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .output import BACKGROUND, INK, MUTED, font, srgb
-from .scene import Camera, PointLight, Scene, compile_scene
-from .output import jsonable as _jsonable, paragraph as _paragraph
+from ..output import BACKGROUND, INK, MUTED, font, srgb
+from ..scene import Camera, PointLight, Scene, compile_scene
+from ..output import jsonable as _jsonable, paragraph as _paragraph
 
 #: the length of L S D S E: x_0 (light) x_1 (water) x_2 (bottom) x_3 (water) x_4 (eye)
 CAUSTIC_LENGTH = 4
@@ -64,7 +64,7 @@ LAMP_NAME = "lamp"
 
 def pool_scene() -> Scene:
     """The built-in pool (segment lamp of length 0.02, pinhole camera)."""
-    from .scene import load_scene
+    from ..scene import load_scene
     return load_scene("pool")
 
 
@@ -138,7 +138,7 @@ def size_grid(n: int) -> np.ndarray:
 
 def cast(sd, origins, directions):
     """Closest hits (t, segment) of rays o + t·d (unit d) by kernels.geometry.intersect."""
-    from .kernels.geometry import intersect_many
+    from ..kernels.geometry import intersect_many
     o = np.ascontiguousarray(np.broadcast_to(origins, np.shape(directions)), dtype=np.float64)
     d = np.ascontiguousarray(directions, dtype=np.float64)
     t = np.empty(len(d))
@@ -436,7 +436,7 @@ def caustic_path(scene: Scene, pixel: int | None = None, n_angles: int = 20001) 
 # =====================================================================================
 
 def _warm():
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     sc = with_point_light(pool_scene()).with_camera(pixels=4)
     render_bpt(sc, 1, 2, spp=1, seed=0)
 
@@ -451,7 +451,7 @@ def zero_check(scene: Scene, spp: int, seed: int, mask: np.ndarray, lengths=CHEC
     area light and t = 0 without a lens; the connections are zeroed path by path, by
     the delta flags of their end points), plus ``result``, the render itself.
     """
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     t0 = time.perf_counter()
     r = render_bpt(scene, 1, max(lengths), spp=spp, seed=seed)
     out = {"spp": spp, "seed": seed, "seconds": time.perf_counter() - t0, "lengths": {}}
@@ -505,7 +505,7 @@ def sweep(kind: str, sizes, spp, seeds, mask: np.ndarray, base: Scene | None = N
       technique over the caustic pixels (exactly 0) and the relative variance of
       the combined image per pixel sample.
     """
-    from .integrators.bpt import render_techniques
+    from ..integrators.bpt import render_techniques
     base = pool_scene() if base is None else base
     sizes = [float(x) for x in sizes]
     per_size = lambda v: [int(v)] * len(sizes) if np.ndim(v) == 0 else [int(x) for x in v]
@@ -631,7 +631,7 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
     constructed L S D S E path) and ``seconds``.  ``_results`` holds render results
     for the figures (not data: :func:`write` drops it).
     """
-    from .integrators.bpt import render_techniques
+    from ..integrators.bpt import render_techniques
     cfg = SETTINGS[bool(quick)]
     t_start = time.perf_counter()
     _warm()
@@ -659,7 +659,7 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
 
     # images for the figures: the shipped lamp (0.02) and a thin lens, every technique,
     # and the remaining technique alone at a few sizes, all at one spp
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     n = cfg["strip_spp"]
     bpt_lamp = render_bpt(base, 1, max(CHECK_LENGTHS), spp=n, seed=seed + 7)
     bpt_lens = render_bpt(with_thin_lens(pl, 0.02, focus), 1, max(CHECK_LENGTHS), spp=n,
@@ -982,7 +982,7 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
                 elif row == "mis":
                     lab = "k = 4, MIS combined"
                 else:
-                    from .output import technique_label
+                    from ..output import technique_label
                     lab = "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
                 d.text((32, y + sh / 2), lab, font=f_lab, fill=INK, anchor="lm")
             _caustic_bar(d, x, y - 7, cw, mask)

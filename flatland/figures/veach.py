@@ -26,9 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .figures_vpl import draw_strips, label_surfaces, scene_thumbnail, surface_runs
-from .output import auto_white
-from .integrators.bpt import render_techniques
+from .vpl import draw_strips, label_surfaces, scene_thumbnail, surface_runs
+from ..output import auto_white
+from ..integrators.bpt import render_techniques
 
 SCENE = "veach_mis"
 BSDF_COLOR = "#2166ac"
@@ -326,7 +326,7 @@ def grid_figure(scene, res):
 def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
     """Write ``veach_mis.png`` and ``veach_mis_grid.png``; return {"files", "data"}."""
     import matplotlib.pyplot as plt
-    from . import load_scene
+    from .. import load_scene
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .output import BACKGROUND, INK, font
-from .scene import Scene
+from ..output import BACKGROUND, INK, font
+from ..scene import Scene
 
 # --- colours (RGB) -------------------------------------------------------------------
 LIGHT_PATH = (226, 112, 18)      # warm: vertices and edges of the light sub-path

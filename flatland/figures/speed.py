@@ -45,9 +45,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .output import BACKGROUND, INK, MUTED, font, srgb
-from .scene import Scene, compile_scene
-from .output import jsonable as _jsonable, paragraph as _paragraph
+from ..output import BACKGROUND, INK, MUTED, font, srgb
+from ..scene import Scene, compile_scene
+from ..output import jsonable as _jsonable, paragraph as _paragraph
 
 SCENES = ("cornell", "pool", "cornell_up")
 #: the fixed path length of the per-technique comparison, per scene
@@ -103,7 +103,7 @@ class _threads:
 def ceiling_lit_cornell() -> Scene:
     """The Cornell box with its light lowered to y = 0.7, shortened to 0.3 and turned
     to shine up (its back side), at the same power: the room sees only the lit ceiling."""
-    from .scene import load_scene
+    from ..scene import load_scene
     sc = load_scene("cornell")
     i, sh = next((i, s) for i, s in enumerate(sc.shapes) if sc.materials[s.materials[0]].emission > 0)
     m = sc.materials[sh.materials[0]]
@@ -121,7 +121,7 @@ def ceiling_lit_cornell() -> Scene:
 def scene_by_name(name: str) -> Scene:
     if name == "cornell_up":
         return ceiling_lit_cornell()
-    from .scene import load_scene
+    from ..scene import load_scene
     return load_scene(name)
 
 
@@ -136,7 +136,7 @@ SCENE_TITLES = {"cornell": "Cornell box (light shines down)",
 
 def warm_up():
     """Compile (or load) every kernel the measurements use, on a tiny render."""
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     sc = scene_by_name("cornell").with_camera(pixels=4)
     render_bpt(sc, 1, 3, spp=1, seed=0)
     render_bpt(sc, 1, 3, spp=1, seed=0, techniques="pt")
@@ -156,7 +156,7 @@ def timed(fn, repeats: int = 1):
 
 def reference(scene: Scene, spp: int, seed: int, max_length: int = MAX_LENGTH, sd=None):
     """The converged reference: BPT (balance) over lengths 1 … K, cached for the run."""
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     key = (repr(scene), max_length, spp, seed)
     if key not in _REFERENCES:
         sd = compile_scene(scene) if sd is None else sd
@@ -179,8 +179,8 @@ def rel_rms(stderr, ref) -> float:
 
 def configurations(scene: Scene, k: int, K: int = MAX_LENGTH) -> list[dict]:
     """What is measured: per-technique (length k), MIS (length k), full-image methods."""
-    from .output import technique_label
-    from .integrators.bpt import can_sample
+    from ..output import technique_label
+    from ..integrators.bpt import can_sample
     able = can_sample(scene, k)
     out = []
     for s in range(k + 2):
@@ -257,7 +257,7 @@ def convergence_many(scene: Scene, sd, ref, cfgs, spps, seed: int, repeats: int)
     same every time: same seed).  CPU seconds (time.process_time) are kept beside
     the wall-clock ones as a check.
     """
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     runs = {}
     for rep in range(max(1, repeats)):
         for ci, cfg in enumerate(cfgs):
@@ -343,7 +343,7 @@ def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = 
     sub-paths for every sample; ``independent=True`` with only the t = 0 technique of
     length K traces exactly those light sub-paths and nothing else).
     """
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     run = lambda spp, tech=None, mis="balance", ind=False: render_bpt(
         scene, 1, K, spp=int(spp), seed=seed, mis=mis, compiled=sd, techniques=tech,
         independent=ind)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .integrators import mis1d
+from ..integrators import mis1d
 
 LABELS = {"a": "p_a alone", "b": "p_b alone", "one_sample": "one-sample MIS  f / ((p_a+p_b)/2)",
           "balance": "multi-sample, balance", "power": "multi-sample, power (β = 2)"}

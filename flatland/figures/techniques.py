@@ -35,12 +35,12 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from . import draw as dr
-from .errors import SceneError
-from .output import BACKGROUND, INK, MUTED, auto_white, font, srgb
-from .scene import Scene, compile_scene
-from .output import paragraph, wrap_text as _wrap
-from .reference.contribution import measurement_contribution, path_numbers
-from .reference.mis import direction_and_distance
+from ..errors import SceneError
+from ..output import BACKGROUND, INK, MUTED, auto_white, font, srgb
+from ..scene import Scene, compile_scene
+from ..output import paragraph, wrap_text as _wrap
+from ..reference.contribution import measurement_contribution, path_numbers
+from ..reference.mis import direction_and_distance
 
 #: the path length of the MIS-weight figure (x_0 light, x_1, x_2, x_3 camera)
 MIS_LENGTH = 3
@@ -119,9 +119,9 @@ def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
     :func:`path_numbers` plus ``sampled_by`` (the technique that built it), or
     None if no such path exists.
     """
-    from .kernels.bsdf import is_delta
-    from .kernels.diagnostics import sample_technique_paths
-    from .integrators.bpt import heuristic_code
+    from ..kernels.bsdf import is_delta
+    from ..kernels.diagnostics import sample_technique_paths
+    from ..integrators.bpt import heuristic_code
 
     heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
@@ -188,7 +188,7 @@ def _corners(sd):
     its index and the unit direction along it away from P.  Covers joints of a
     polyline and T-junctions (a box standing on a floor).
     """
-    from .kernels.bsdf import is_delta
+    from ..kernels.bsdf import is_delta
 
     ok = [not is_delta(sd, sd.seg_mat[i]) for i in range(len(sd.seg_a))]
     tol = 1e-9 * max(sd.scene_size, 1e-300)
@@ -224,7 +224,7 @@ def _corner_path(sd, P, i1, u1, i2, u2, d, light, x0):
 def _light_points(sd):
     """(light, point) pairs to start the constructed paths from: each point light, and
     five points on each segment light, its centre first."""
-    from .kernels.scenedata import POINT_LIGHT
+    from ..kernels.scenedata import POINT_LIGHT
     out = []
     for l in range(len(sd.light_type)):
         if sd.light_type[l] == POINT_LIGHT:
@@ -260,8 +260,8 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
     Each path entry is :func:`path_numbers` plus ``r``, the connection length.
     Either may be None if the scene has no such path.
     """
-    from .kernels.diagnostics import sample_technique_paths
-    from .integrators.bpt import heuristic_code
+    from ..kernels.diagnostics import sample_technique_paths
+    from ..integrators.bpt import heuristic_code
 
     heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
@@ -944,7 +944,7 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     ``spp`` samples per pixel; the other two figures from a few sampled or
     constructed paths (fixed seeds derived from ``seed``).  Returns the paths written.
     """
-    from .integrators.bpt import check_settings, heuristic_code, render_bpt
+    from ..integrators.bpt import check_settings, heuristic_code, render_bpt
 
     K = length if max_length is None else max_length
     check_settings(length, spp, seed)

@@ -24,14 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
-from .output import jsonable as _jsonable
+from ..errors import SceneError
+from ..output import jsonable as _jsonable
 
 
 @dataclass(frozen=True)
 class FigureModule:
     name: str            # key in index.json
-    module: str          # flatland.<module>, imported when the figures are written
+    module: str          # flatland.figures.<module>, imported when the figures are written
     function: str        # its function: write(out_dir, quick=, seed=) -> {"files", "data"}
     title: str           # the gallery's section title
     point: str           # the course point, one paragraph (for modules that bring no captions)
@@ -39,8 +39,8 @@ class FigureModule:
 
 
 def _techniques(mod, out_dir, quick: bool, seed: int) -> dict:
-    """flatland.figures_techniques for the Cornell box, length 4 (it returns a list of paths)."""
-    from . import load_scene
+    """flatland.figures.techniques for the Cornell box, length 4 (it returns a list of paths)."""
+    from .. import load_scene
     spp = 64 if quick else 1024
     files = mod.write_technique_figures(load_scene("cornell"), 4, out_dir, spp=spp, seed=seed)
     return {"files": [str(f) for f in files], "data": {"scene": "cornell", "length": 4, "spp": spp,
@@ -48,20 +48,20 @@ def _techniques(mod, out_dir, quick: bool, seed: int) -> dict:
 
 
 FIGURES: list[FigureModule] = [
-    FigureModule("vpl", "flatland.figures_vpl", "write", "VPL rendering is one path sampling technique",
+    FigureModule("vpl", "flatland.figures.vpl", "write", "VPL rendering is one path sampling technique",
                  "Instant radiosity samples light sub-paths (the VPLs) and camera rays, and connects "
                  "them: the technique s = k − 1, t = 2."),
-    FigureModule("mis1d", "flatland.figures_mis1d", "write", "Multiple importance sampling in one dimension",
+    FigureModule("mis1d", "flatland.figures.mis1d", "write", "Multiple importance sampling in one dimension",
                  "The course's first MIS slide, with numbers."),
-    FigureModule("veach", "flatland.figures_veach", "write", "Veach's MIS scene",
+    FigureModule("veach", "flatland.figures.veach", "write", "Veach's MIS scene",
                  "BSDF sampling against light sampling, and MIS of the two."),
-    FigureModule("techniques", "flatland.figures_techniques", "write_technique_figures",
+    FigureModule("techniques", "flatland.figures.techniques", "write_technique_figures",
                  "Every bidirectional technique of a path (Cornell box, length 4)",
                  "All the ways of sampling one path, each with the terms it does not importance "
                  "sample, and their MIS weights.", adapter=_techniques),
-    FigureModule("sds", "flatland.figures_sds", "write", "Specular–diffuse–specular paths",
+    FigureModule("sds", "flatland.figures.sds", "write", "Specular–diffuse–specular paths",
                  "The limits of local path sampling: caustics seen through water."),
-    FigureModule("speed", "flatland.figures_speed", "write", "Sub-path reuse and speed",
+    FigureModule("speed", "flatland.figures.speed", "write", "Sub-path reuse and speed",
                  "Reusing sub-paths buys speed, not robustness."),
 ]
 

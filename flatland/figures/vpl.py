@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .output import auto_white, srgb
-from .integrators.bpt import render_bpt
-from .scene import Material, Scene, compile_scene
-from .integrators.vpl import render_vpl
+from ..output import auto_white, srgb
+from ..integrators.bpt import render_bpt
+from ..scene import Material, Scene, compile_scene
+from ..integrators.vpl import render_vpl
 
 KMIN, KMAX = 3, 4
 GLOSSY_EXPONENT = 1000.0
@@ -57,7 +57,7 @@ _CORNELL_NAMES = {
 
 def glossy_cornell() -> Scene:
     """The Cornell box with a glossy tall box (albedo 0.75, exponent 1000)."""
-    from . import load_scene
+    from .. import load_scene
     base = load_scene("cornell")
     mats = dict(base.materials)
     mats["glossy"] = Material("glossy", "glossy", albedo=0.75, exponent=GLOSSY_EXPONENT)
@@ -68,7 +68,7 @@ def glossy_cornell() -> Scene:
 
 def vpl_scenes() -> dict:
     """The two scenes of the VPL figures: {"glossy": …, "corners": …}."""
-    from . import load_scene
+    from .. import load_scene
     return {"glossy": glossy_cornell(), "corners": load_scene("cornell")}
 
 
@@ -78,7 +78,7 @@ def vpl_scenes() -> dict:
 
 def pixel_hits(scene: Scene):
     """For each pixel centre: the first segment its camera ray hits (−1: none) and where."""
-    from .kernels.geometry import intersect_many
+    from ..kernels.geometry import intersect_many
     sd = compile_scene(scene)
     cam = scene.camera
     P = cam.pixels
@@ -182,7 +182,7 @@ def label_surfaces(ax, runs, y: float = 1.0, fontsize: float = 8.5, min_width: i
 
 
 def scene_thumbnail(ax, scene: Scene, size=(360, 360)):
-    """The scene diagram (flatland.draw) in an axes, or its name if drawing fails."""
+    """The scene diagram (flatland.figures.draw) in an axes, or its name if drawing fails."""
     try:
         from .draw import draw_scene, finish
         canvas, tf = draw_scene(scene, size=size)

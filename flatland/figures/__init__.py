@@ -1,0 +1,16 @@
+"""The course figures: one module per topic of Křivánek's course, and what they share.
+
+Topics (each has ``write(out_dir, quick, seed)`` or, for :mod:`.techniques`,
+``write_technique_figures``):
+
+* :mod:`.vpl`: VPL rendering is one bidirectional technique; splotches and clamping;
+* :mod:`.mis1d`: multiple importance sampling in one dimension;
+* :mod:`.veach`: Veach's MIS scene, BSDF sampling against light sampling;
+* :mod:`.techniques`: the table of techniques, every technique of one path, and the
+  singularity that MIS cancels;
+* :mod:`.sds`: specular–diffuse–specular paths, which no connection samples;
+* :mod:`.speed`: error against samples and against time.
+
+Shared: :mod:`.draw` (scene diagrams and paths), :mod:`.gallery` (``flatland
+figures``: every module, ``index.json`` and the README gallery).
+"""
