@@ -253,7 +253,7 @@ def test_veach_mis_geometry():
     and the lights have equal power."""
     from flatland import load_scene
     from flatland.figures.veach import highlight_pixels, plates_and_lights
-    from flatland.figures.vpl import pixel_hits, segment_names
+    from flatland.figures.surfaces import pixel_hits, segment_names
     scene = load_scene("veach_mis")
     pix = highlight_pixels(scene)
     assert (pix >= 0).all()

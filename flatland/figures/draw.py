@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..output import BACKGROUND, INK, font
 from ..scene import Scene
+from .page import BACKGROUND, INK, font
 
 # --- colours (RGB) -------------------------------------------------------------------
 LIGHT_PATH = (226, 112, 18)      # warm: vertices and edges of the light sub-path
@@ -393,7 +393,7 @@ def draw_path(draw, tf: Transform, points, s: int, light_color=LIGHT_PATH,
             c = _label_spot(P, i, tf.px(radius + label_size * 0.85), placed, tf.px(label_size))
             placed.append(c)
             color = light_color if i < s else camera_color
-            _text_halo(draw, tuple(c), _sub("x", i), f, color, tf.px(2))
+            _text_halo(draw, tuple(c), vertex_name(i), f, color, tf.px(2))
     text = path_note(s, k) if note is True else (note or None)
     if text:
         f = font(round(tf.px(14)))
@@ -442,8 +442,14 @@ def _seg_dist(p, a, b) -> float:
 _SUBSCRIPT = str.maketrans("0123456789+-−", "₀₁₂₃₄₅₆₇₈₉₊₋₋")
 
 
-def _sub(name: str, i) -> str:
+def subscript(name: str, i) -> str:
+    """``name`` with ``i`` as a subscript: subscript("w", 2) = "w₂"."""
     return name + str(i).translate(_SUBSCRIPT)
+
+
+def vertex_name(i) -> str:
+    """The name of path vertex i: x₀, x₁, …"""
+    return subscript("x", i)
 
 
 def _text_halo(draw, xy, text, f, color, halo):
@@ -478,5 +484,20 @@ def legend(draw, xy, items, size: int = 15, tf: Transform | None = None):
     return x
 
 
+def scene_thumbnail(ax, scene: Scene, size=(360, 360)):
+    """The scene diagram in a matplotlib axes, or its name if drawing fails."""
+    try:
+        canvas, tf = draw_scene(scene, size=size)
+        ax.imshow(np.asarray(finish(canvas, tf)))
+    except Exception as e:  # the diagram is a courtesy; a figure without it still makes its point
+        ax.text(0.5, 0.5, f"{scene.name}\n(diagram unavailable: {type(e).__name__})", ha="center",
+                va="center", transform=ax.transAxes)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    for side in ax.spines.values():
+        side.set_visible(False)
+
+
 __all__ = ["Transform", "draw_path", "draw_scene", "finish", "legend", "make_transform",
-           "path_note", "scene_view", "LIGHT_PATH", "CAMERA_PATH", "CONNECTION", "GREYED"]
+           "path_note", "scene_thumbnail", "scene_view", "subscript", "vertex_name",
+           "LIGHT_PATH", "CAMERA_PATH", "CONNECTION", "GREYED"]

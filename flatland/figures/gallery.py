@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass
@@ -25,7 +26,25 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SceneError
-from ..output import jsonable as _jsonable
+
+
+def jsonable(x):
+    """numpy → Python, non-finite floats → None (JSON has no inf or nan), paths → str."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer, int)):
+        return int(x)
+    if isinstance(x, (np.floating, float)):
+        return float(x) if math.isfinite(float(x)) else None
+    if isinstance(x, Path):
+        return str(x)
+    return x
 
 
 @dataclass(frozen=True)
@@ -185,11 +204,11 @@ def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: b
             except ValueError:
                 files.append(str(p))
         index["figures"][fm.name] = {"title": fm.title, "files": files,
-                                     "data": _jsonable(result.get("data", {}))}
+                                     "data": jsonable(result.get("data", {}))}
         docs[fm.name] = {**CAPTIONS, **(getattr(mod, "CAPTIONS", None) or {}),
                          **(result.get("captions") or {}), "__doc__": _module_doc(mod) or fm.point}
     bar.close()
-    (out / "index.json").write_text(json.dumps(_jsonable(index), indent=1, allow_nan=False) + "\n")
+    (out / "index.json").write_text(json.dumps(jsonable(index), indent=1, allow_nan=False) + "\n")
     (out / "README.md").write_text(gallery(index, docs))
     if progress:
         for name, s in seconds.items():
@@ -198,8 +217,6 @@ def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: b
               file=sys.stderr)
     index["seconds"] = seconds
     return index
-
-
 
 
 def gallery(index: dict, docs: dict) -> str:

@@ -45,9 +45,13 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..output import BACKGROUND, INK, MUTED, font, srgb
+from ..output import technique_label
 from ..scene import Camera, PointLight, Scene, compile_scene
-from ..output import jsonable as _jsonable, paragraph as _paragraph
+from . import draw as dr
+from .draw import vertex_name
+from .gallery import jsonable
+from .page import BACKGROUND, INK, MUTED, WARN, font, mpl_figure, mpl_image, paragraph
+from .strips import hatch_box, strip_image
 
 #: the length of L S D S E: x_0 (light) x_1 (water) x_2 (bottom) x_3 (water) x_4 (eye)
 CAUSTIC_LENGTH = 4
@@ -55,7 +59,6 @@ CAUSTIC_LENGTH = 4
 CHECK_LENGTHS = (3, 4, 5, 6)
 #: the size sweeps (log-spaced, largest first)
 SIZE_RANGE = (0.2, 0.0005)
-LAMP_NAME = "lamp"
 
 
 # =====================================================================================
@@ -319,13 +322,6 @@ def bottom_irradiance(scene: Scene, n_rays: int = 40001, bins: int = 240, smooth
     hist, edges = np.histogram(xb, bins=bins, range=(x_lo, x_hi))
     hist = np.convolve(hist.astype(float), np.ones(smooth) / smooth, mode="same")
     return edges, hist
-
-
-def pixel_of_direction(camera: Camera, w) -> float:
-    """Continuous pixel coordinate of the pinhole ray direction w (pixel j covers [j, j+1))."""
-    w = np.asarray(w, float)
-    u = (w @ camera.right) / (w @ camera.direction)
-    return float((u + camera.tan_half) / camera.pixel_width)
 
 
 def bottom_points(scene: Scene, pixels) -> np.ndarray:
@@ -697,12 +693,8 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
 # drawing
 # =====================================================================================
 
-WARN = (196, 40, 40)            # an impossible connection
 CAUSTIC = (236, 150, 30)        # the caustic pixels' marker
 SPECULAR = (60, 140, 210)
-GRID = (205, 205, 200)
-
-
 
 
 def _runs(mask) -> list[tuple[int, int]]:
@@ -712,43 +704,15 @@ def _runs(mask) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def _strip_image(values, w, h, white) -> Image.Image:
-    v = srgb(np.asarray(values, float) / (white if white > 0 else 1.0))
-    row = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB")
-    return row.resize((w, h), Image.NEAREST)
-
-
-def _hatch(img, box, text=None, f=None):
-    x0, y0, x1, y1 = (int(v) for v in box)
-    yy, xx = np.mgrid[0:y1 - y0, 0:x1 - x0]
-    hatch = np.where((xx + yy) % 10 < 2, 196, 228).astype(np.uint8)
-    img.paste(Image.fromarray(hatch).convert("RGB"), (x0, y0))
-    if text:
-        ImageDraw.Draw(img).text(((x0 + x1) / 2, (y0 + y1) / 2), text, font=f or font(13),
-                                 fill=MUTED, anchor="mm", stroke_width=3,
-                                 stroke_fill=(228, 228, 228))
-
-
 def _caustic_bar(draw, x0, y, w, mask, h=5):
     P = len(mask)
     for a, b in _runs(mask):
         draw.rectangle((x0 + a * w / P, y, x0 + b * w / P - 1, y + h - 1), fill=CAUSTIC)
 
 
-def _mpl_image(fig) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-
-
 def _num(v, fmt=".2f") -> str:
     """A number with a proper minus sign."""
     return format(v, fmt).replace("-", "−")
-
-
-def _x(i) -> str:
-    return "x" + str(i).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
 
 
 #: why each technique of L S D S E fails (point light, pinhole): (s, short, reason)
@@ -766,16 +730,15 @@ def technique_reasons(k: int = CAUSTIC_LENGTH) -> list[tuple[int, str, str]]:
         else:
             a, b = s - 1, s
             spec = [i for i in (a, b) if kinds[i] == "S"]
-            which = " and ".join(_x(i) for i in spec)
+            which = " and ".join(vertex_name(i) for i in spec)
             name = {1: "next event", k: "light tracing"}.get(s, "connection")
             out.append((s, f"s = {s}, t = {t}  ({name})",
-                        f"connects {_x(a)}–{_x(b)}: {which} is on the water, specular"))
+                        f"connects {vertex_name(a)}–{vertex_name(b)}: {which} is on the water, specular"))
     return out
 
 
 def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     """The slide: the pool, the point light, the pinhole and one L S D S E path."""
-    from . import draw as dr
     base = pool_scene()
     pl = with_point_light(base)
     sd = compile_scene(pl)
@@ -870,7 +833,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     offs = {0: (28, -4), 1: (-4, -30), 2: (-40, -24), 3: (-30, -24), 4: (30, -14)}
     for i in range(5):
         c = PC[i] + px(np.array(offs[i], float))
-        draw.text(tuple(c), f"{_x(i)} {kinds[i]}", font=f_lab, fill=INK, anchor="mm",
+        draw.text(tuple(c), f"{vertex_name(i)} {kinds[i]}", font=f_lab, fill=INK, anchor="mm",
                   stroke_width=round(px(3)), stroke_fill=BACKGROUND)
     f_note = font(round(px(15)))
     note0 = C(L) + px(np.array([24, 20.0]))
@@ -893,13 +856,13 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     y = 30
     dd.text((x0, y), "L S D S E: no technique samples it", font=font(28, bold=True), fill=INK)
     y += 50
-    y = _paragraph(dd, (x0, y), "A pool (diffuse bottom D, water surface S), a point light L "
+    y = paragraph(dd, (x0, y), "A pool (diffuse bottom D, water surface S), a point light L "
                    "and a pinhole camera E.  A technique (s, t) joins s light-path vertices to "
                    "t camera-path vertices by one connection edge, which needs a smooth vertex "
                    "at both ends.  On this path every edge has a specular vertex at one end, "
                    "and neither end can be hit:", font(17), panel_w - 40, fill=(60, 60, 60))
     y += 4
-    y = _paragraph(dd, (x0, y), "Orange: the path's light half x₀ x₁ x₂; blue: its camera half "
+    y = paragraph(dd, (x0, y), "Orange: the path's light half x₀ x₁ x₂; blue: its camera half "
                    "x₂ x₃ x₄.  They meet at x₂ but nothing can join them:", font(17),
                    panel_w - 40, fill=(60, 60, 60))
     y += 12
@@ -910,7 +873,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
         dd.line([(c[0] - 4.5, c[1] - 4.5), (c[0] + 4.5, c[1] + 4.5)], fill=WARN, width=3)
         dd.line([(c[0] - 4.5, c[1] + 4.5), (c[0] + 4.5, c[1] - 4.5)], fill=WARN, width=3)
         dd.text((x0 + 30, y), short, font=f_row, fill=INK)
-        y = _paragraph(dd, (x0 + 30, y + 23), why, f_why, panel_w - 70, fill=(70, 70, 70))
+        y = paragraph(dd, (x0 + 30, y + 23), why, f_why, panel_w - 70, fill=(70, 70, 70))
         y += 8
     y += 8
     n_px = len(data["caustic_pixels"])
@@ -918,7 +881,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
            f"pixels every technique's estimate, weighted or not, and the MIS image are exactly 0 "
            f"(largest |value|: {data['max_abs_caustic']:g}).  The caustic is not noisy: it is "
            f"missing.")
-    y = _paragraph(dd, (x0, y), msg, font(17, bold=True), panel_w - 40, fill=WARN)
+    y = paragraph(dd, (x0, y), msg, font(17, bold=True), panel_w - 40, fill=WARN)
     y += 10
     ls, lens = data["light_slope"], data["lens_slope"]
     msg = (f"Give the light a length ℓ and s = 0 alone is left, its relative variance "
@@ -926,7 +889,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
            f"alone is left, ∝ 1/a (exponent {_num(lens['slope'])}).  The thin orange lines: the "
            f"{len(data['path']['x1_candidates'])} refraction paths from the light that land on "
            f"x₂, focused there by the waves.  See sds_variance.png.")
-    _paragraph(dd, (x0, y), msg, font(16), panel_w - 40, fill=(70, 70, 70))
+    paragraph(dd, (x0, y), msg, font(16), panel_w - 40, fill=(70, 70, 70))
     return img
 
 
@@ -953,7 +916,7 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
     d.text((32, 18), "The pool's caustic (L S D S E), technique by technique: under a point "
            "light and a pinhole, all exactly zero", font=font(24, bold=True), fill=INK)
     spp_z, spp_s = data["zero"]["spp"], data["strip_spp"]
-    _paragraph(d, (32, 58), f"Length-4 images, one row per technique s (t = 5 − s), each on its own "
+    paragraph(d, (32, 58), f"Length-4 images, one row per technique s (t = 5 − s), each on its own "
                f"(unweighted); the last row is their MIS combination (balance heuristic), the "
                f"first the whole BPT image (lengths 1 … 6).  Orange bars: the {mask.sum()} "
                f"caustic pixels, where the camera sees the pool bottom through the water and every "
@@ -982,7 +945,6 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
                 elif row == "mis":
                     lab = "k = 4, MIS combined"
                 else:
-                    from ..output import technique_label
                     lab = "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
                 d.text((32, y + sh / 2), lab, font=f_lab, fill=INK, anchor="lm")
             _caustic_bar(d, x, y - 7, cw, mask)
@@ -995,10 +957,10 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
             box = (x, y, x + cw, y + sh)
             if not able:
                 why = "no point light to hit" if row == 0 and key != "lamp" else "no lens to hit"
-                _hatch(img, box, "cannot sample: " + why, f_note)
+                hatch_box(img, box, "cannot sample: " + why, f_note)
                 d.rectangle(box, outline=(180, 180, 176))
                 continue
-            img.paste(_strip_image(vals, cw, sh, white_all if row == "all" else white_k4), (x, y))
+            img.paste(strip_image(vals, cw, sh, white_all if row == "all" else white_k4), (x, y))
             d.rectangle(box, outline=(180, 180, 176))
             vm = np.asarray(vals)[mask]
             if row == "all":
@@ -1022,10 +984,10 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
                   f"in the first row.  Only the caustic itself, L S D S E, is lost.")
     y = head_top + 60 + len(rows) * row_h + 6
     d.rectangle((32, y + 4, 60, y + 9), fill=CAUSTIC)
-    y = _paragraph(d, (70, y - 2), "caustic pixels (found by casting the camera's rays: they "
+    y = paragraph(d, (70, y - 2), "caustic pixels (found by casting the camera's rays: they "
                    "hit the water, refract to the bottom, and their reflection leaves the scene)",
                    f_note, W - 120, fill=MUTED)
-    _paragraph(d, (32, y + 8), "Point light + pinhole: s = 1 … 4 each need a connection at a "
+    paragraph(d, (32, y + 8), "Point light + pinhole: s = 1 … 4 each need a connection at a "
                "smooth vertex; along L S D S E every edge touches the water (specular), so every "
                "one of them is exactly 0 there — and so is the MIS image.  A lamp of finite size "
                "leaves s = 0 alone (the camera path hits the lamp by chance); a lens leaves t = 0 "
@@ -1037,11 +999,10 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
 
 def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image:
     """Relative variance against the light's length and the aperture, log-log, with strips."""
-    from matplotlib.figure import Figure
     W, H = size
     plot_h = 600
     H = plot_h + 370
-    fig = Figure(figsize=(W / 100, plot_h / 100), dpi=100, facecolor=np.array(BACKGROUND) / 255)
+    fig = mpl_figure((W, plot_h))
     axes = fig.subplots(1, 2)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.12, wspace=0.22)
     for ax, key, slope_key, xl, tech, other in (
@@ -1088,7 +1049,7 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
     axes[1].set_title("thin lens of aperture a (focused on the bottom), point light", fontsize=13)
     fig.suptitle("Only one technique is left for L S D S E, and it degrades as the light "
                  "(or the lens) shrinks", fontsize=16, fontweight="bold")
-    plot = _mpl_image(fig)
+    plot = mpl_image(fig)
 
     img = Image.new("RGB", (W, H), BACKGROUND)
     img.paste(plot, (0, 0))
@@ -1114,7 +1075,7 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
             d.text((x, y + 14), f"{name} = {sz:g}", font=font(16), fill=INK, anchor="lm")
             xs = x + 110
             _caustic_bar(d, xs, y - 7, cw, mask)
-            img.paste(_strip_image(r.unweighted[left], cw, 30, white), (xs, y))
+            img.paste(strip_image(r.unweighted[left], cw, 30, white), (xs, y))
             d.rectangle((xs, y, xs + cw, y + 30), outline=(180, 180, 176))
             v = relative_variance(r, mask)["technique"][left]
             d.text((xs, y + 33), f"relative variance {v:.3g}", font=font(13), fill=MUTED)
@@ -1134,7 +1095,7 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
            f"as the strips show.  The MIS image has the same variance as the technique left (on the lens side "
            f"per pixel sample, which is P = {P} light sub-paths): MIS cannot help when there is "
            f"only one technique to choose.")
-    _paragraph(d, (32, y), txt, font(15), W - 64, fill=(60, 60, 60))
+    paragraph(d, (32, y), txt, font(15), W - 64, fill=(60, 60, 60))
     return img
 
 
@@ -1156,6 +1117,6 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
         make().save(p)
         files.append(str(p))
     data["draw_seconds"] = time.perf_counter() - t0
-    return {"files": files, "data": _jsonable(data)}
+    return {"files": files, "data": jsonable(data)}
 
 

@@ -45,9 +45,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..output import BACKGROUND, INK, MUTED, font, srgb
 from ..scene import Scene, compile_scene
-from ..output import jsonable as _jsonable, paragraph as _paragraph
+from .gallery import jsonable
+from .page import BACKGROUND, INK, MUTED, WARN, font, mpl_figure, mpl_image, paragraph
+from .strips import strip_image
 
 SCENES = ("cornell", "pool", "cornell_up")
 #: the fixed path length of the per-technique comparison, per scene
@@ -471,22 +472,12 @@ def compute(quick: bool = True, seed: int = 0, scenes=SCENES) -> dict:
 # drawing
 # =====================================================================================
 
-WARN = (196, 40, 40)
 GOOD = (30, 120, 60)
 #: one colour per technique s (matplotlib's tab10 order) and for the combinations
 TECH_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
 FULL_STYLE = {"full_pt": ("#ff7f0e", "-", "s"), "full_bpt_balance": ("#111111", "-", "o"),
               "full_bpt_power": ("#111111", "--", "D"), "full_s0": ("#1f77b4", ":", "v"),
               "full_lt": ("#9467bd", ":", "^")}
-
-
-def _mpl_image(fig) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-
-
 
 
 def duration(sec: float) -> str:
@@ -512,10 +503,9 @@ def _style(c: dict):
 
 def convergence_figure(name: str, sc: dict, size=(1700, 1240)) -> Image.Image:
     """2 × 2 log-log: RMSE against spp and seconds, for length k and for all lengths."""
-    from matplotlib.figure import Figure
     W, H = size
     head = 150
-    fig = Figure(figsize=(W / 100, (H - head) / 100), dpi=100, facecolor=np.array(BACKGROUND) / 255)
+    fig = mpl_figure((W, H - head))
     axes = fig.subplots(2, 2)
     fig.subplots_adjust(left=0.06, right=0.78, top=0.95, bottom=0.07, wspace=0.18, hspace=0.3)
     k = sc["fixed_length"]
@@ -559,7 +549,7 @@ def convergence_figure(name: str, sc: dict, size=(1700, 1240)) -> Image.Image:
                          fontsize=13)
             if col == 1:
                 ax.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-    plot = _mpl_image(fig)
+    plot = mpl_image(fig)
     img = Image.new("RGB", (W, H), BACKGROUND)
     img.paste(plot, (0, head))
     d = ImageDraw.Draw(img)
@@ -575,13 +565,12 @@ def convergence_figure(name: str, sc: dict, size=(1700, 1240)) -> Image.Image:
            f"lines: the fit RMSE = c/√x (to the points at ≥ {FIT_MIN_SPP} spp) extended to 1 % "
            f"(open marker), from which the times to 1 % are extrapolated; a method whose error "
            f"stops falling (“stalls”: it cannot sample part of the image) never gets there.")
-    _paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
+    paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
     return img
 
 
 def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Image:
     """BPT at 25 spp beside PT at the spp of equal time, per scene: strips and a 1D plot."""
-    from matplotlib.figure import Figure
     names = list(data["scenes"])
     W = size[0]
     block_h = 330
@@ -606,7 +595,7 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
            f"of its time; a path tracer without it would take "
            f"{', '.join(str(sc['equal_time']['pt_spp_without_unused']) for sc in data['scenes'].values())} "
            f"spp here.")
-    _paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
+    paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
     strip_w = 3 * 128
     for bi, name in enumerate(names):
         sc = data["scenes"][name]
@@ -627,9 +616,7 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
         for ri, (lab, vals, note) in enumerate(rows):
             y = y0 + 36 + ri * 58
             d.text((32, y + 15), lab, font=font(16), fill=INK, anchor="lm")
-            v = srgb(np.asarray(vals, float) / white)
-            strip = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB").resize((sw, 30), Image.NEAREST)
-            img.paste(strip, (170, y))
+            img.paste(strip_image(vals, sw, 30, white), (170, y))
             d.rectangle((170, y, 170 + sw, y + 30), outline=(180, 180, 176))
             d.text((170, y + 33), note, font=font(13), fill=MUTED)
         winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
@@ -641,16 +628,16 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
             msg = (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
                    f"less time to the same error")
             color = GOOD if winner == "BPT" else WARN
-        yt = _paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
+        yt = paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
                         fill=color)
-        _paragraph(d, (32, yt + 2),
+        paragraph(d, (32, yt + 2),
                    f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT time / BPT time = {eq['time_ratio']:.2f} "
                    f"(CPU time: {eq['cpu_seconds']['ratio']:.2f});  "
                    f"BPT with the power heuristic, {eq['bpt_spp']} spp: RMSE "
                    f"{100 * eq['bpt_power_rmse']:.1f} %", font(13), 170 + sw - 32, fill=MUTED)
         # the 1D plot
         pw, ph = W - (170 + sw + 60), block_h - 20
-        fig = Figure(figsize=(pw / 100, ph / 100), dpi=100, facecolor=np.array(BACKGROUND) / 255)
+        fig = mpl_figure((pw, ph))
         ax = fig.subplots()
         fig.subplots_adjust(left=0.08, right=0.99, top=0.93, bottom=0.16)
         j = np.arange(P)
@@ -665,8 +652,8 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
         ax.grid(True, alpha=0.25)
         ax.set_facecolor((1, 1, 1))
         ax.legend(fontsize=9, loc="upper right", frameon=False, ncol=3)
-        img.paste(_mpl_image(fig), (170 + sw + 40, y0 + 4))
-    _paragraph(d, (32, head + len(names) * block_h + 4),
+        img.paste(mpl_image(fig), (170 + sw + 40, y0 + 4))
+    paragraph(d, (32, head + len(names) * block_h + 4),
                "BPT's extra techniques pay where light arrives indirectly (the box lit from its "
                "ceiling, like Veach's scene): a light path to the ceiling, connected to the camera "
                "path's first vertex (s = 2), does directly what path tracing must find by a random "
@@ -720,7 +707,7 @@ def table_figure(data: dict) -> Image.Image:
     img = Image.new("RGB", (W, H), BACKGROUND)
     d = ImageDraw.Draw(img)
     d.text((32, 16), "Time to reach 1 % relative RMSE (extrapolated)", font=font(26, bold=True), fill=INK)
-    _paragraph(d, (32, 56), "Extrapolated from the fit RMSE = c/√t to the measured points at ≥ "
+    paragraph(d, (32, 56), "Extrapolated from the fit RMSE = c/√t to the measured points at ≥ "
                f"{FIT_MIN_SPP} spp (the dotted lines of speed_convergence_*.png): t₁ % = (c / 0.01)², "
                "and likewise in samples per pixel.  "
                "Wall-clock seconds of one render at "
@@ -766,7 +753,7 @@ def table_figure(data: dict) -> Image.Image:
     eqs = [(data["scenes"][n]["title"], data["scenes"][n]["equal_time"]) for n in names]
     lines = [f"{t}: BPT {e['bpt_spp']} spp ≡ PT {e['pt_spp']} spp in time "
              f"(RMSE {100 * e['bpt_rmse']:.1f} % vs {100 * e['pt_rmse']:.1f} %)" for t, e in eqs]
-    y = _paragraph(d, (32, y), "Equal time (speed_equal_time.png):  " + ";  ".join(lines) + ".",
+    y = paragraph(d, (32, y), "Equal time (speed_equal_time.png):  " + ";  ".join(lines) + ".",
                    font(15), W - 64, fill=(60, 60, 60))
     return img
 
@@ -789,6 +776,6 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
     p = out / "speed_time_to_1pct.png"
     table_figure(data).save(p)
     files.append(str(p))
-    return {"files": files, "data": _jsonable(data)}
+    return {"files": files, "data": jsonable(data)}
 
 

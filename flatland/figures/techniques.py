@@ -34,13 +34,14 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from . import draw as dr
 from ..errors import SceneError
-from ..output import BACKGROUND, INK, MUTED, auto_white, font, srgb
-from ..scene import Scene, compile_scene
-from ..output import paragraph, wrap_text as _wrap
 from ..reference.contribution import measurement_contribution, path_numbers
 from ..reference.mis import direction_and_distance
+from ..scene import Scene, compile_scene
+from . import draw as dr
+from .draw import vertex_name
+from .page import BACKGROUND, INK, MUTED, font, mpl_figure, mpl_image, paragraph, wrap_text
+from .strips import NO_CONTRIBUTION, auto_white, colorbar, hatch_box, strip_image, weight_strip
 
 #: the path length of the MIS-weight figure (x_0 light, x_1, x_2, x_3 camera)
 MIS_LENGTH = 3
@@ -388,20 +389,16 @@ def technique_short(s: int, k: int) -> str:
     return "connection"
 
 
-def _x(i) -> str:
-    return dr._sub("x", i)
-
-
 def not_importance_sampled(s: int, k: int) -> str:
     """The factors of f_j that technique s leaves to chance (the connection's, or Le / W_e)."""
     t = k + 1 - s
     if s == 0:
-        return f"Le({_x(0)}→{_x(1)}), the light is found by chance"
+        return f"Le({vertex_name(0)}→{vertex_name(1)}), the light is found by chance"
     if t == 0:
-        return f"Wₑ({_x(k - 1)}→{_x(k)}), the lens is found by chance"
-    left = f"Le({_x(0)})" if s == 1 else f"fₛ({_x(s - 1)})"
-    right = "Wₑ" if t == 1 else f"fₛ({_x(s)})"
-    return f"{left} · G({_x(s - 1)}↔{_x(s)}) · {right}"
+        return f"Wₑ({vertex_name(k - 1)}→{vertex_name(k)}), the lens is found by chance"
+    left = f"Le({vertex_name(0)})" if s == 1 else f"fₛ({vertex_name(s - 1)})"
+    right = "Wₑ" if t == 1 else f"fₛ({vertex_name(s)})"
+    return f"{left} · G({vertex_name(s - 1)}↔{vertex_name(s)}) · {right}"
 
 
 def cannot_sample_reason(scene: Scene, s: int, k: int, path=None) -> str:
@@ -412,7 +409,7 @@ def cannot_sample_reason(scene: Scene, s: int, k: int, path=None) -> str:
     if t == 0:
         return "a light path cannot hit a pinhole"
     if path is not None:
-        return f"{_x(s - 1)} or {_x(s)} is specular: no connection there"
+        return f"{vertex_name(s - 1)} or {vertex_name(s)} is specular: no connection there"
     return "no non-delta surface to connect at"
 
 
@@ -425,62 +422,9 @@ def heuristic_name(mis: str, beta: float) -> str:
 # drawing helpers
 # =====================================================================================
 
-def _mpl_image(fig) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-
-
-def _mpl_figure(size_px, dpi=100):
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi,
-                 facecolor=np.array(BACKGROUND) / 255)
-    return fig
-
-
 def _paragraph(draw, xy, text, f, width, fill=INK, spacing=1.3) -> int:
     """Wrapped text; returns the y below it (this module's line spacing)."""
     return paragraph(draw, xy, text, f, width, fill, spacing)
-
-
-def _hatch_box(img, box, text=None, f=None):
-    x0, y0, x1, y1 = (int(v) for v in box)
-    w, h = x1 - x0, y1 - y0
-    if w <= 0 or h <= 0:
-        return
-    yy, xx = np.mgrid[0:h, 0:w]
-    hatch = np.where((xx + yy) % 10 < 2, 196, 228).astype(np.uint8)
-    img.paste(Image.fromarray(hatch).convert("RGB"), (x0, y0))
-    if text:
-        d = ImageDraw.Draw(img)
-        d.text(((x0 + x1) / 2, (y0 + y1) / 2), text, font=f or font(13), fill=MUTED, anchor="mm",
-               stroke_width=3, stroke_fill=(228, 228, 228))
-
-
-def _strip(values, w, h, white) -> Image.Image:
-    v = srgb(np.asarray(values, float) / white)
-    row = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB")
-    return row.resize((w, h), Image.NEAREST if w % len(v) == 0 else Image.BOX)
-
-
-NO_CONTRIBUTION = (214, 214, 210)
-
-
-def _weight_strip(weights, mask, w, h) -> Image.Image:
-    """Weights in [0, 1] through viridis; pixels where the technique has nothing, grey."""
-    from matplotlib import colormaps
-    rgb = (colormaps["viridis"](np.clip(weights, 0, 1))[:, :3] * 255).round().astype(np.uint8)
-    rgb[~mask] = NO_CONTRIBUTION
-    row = Image.fromarray(np.ascontiguousarray(rgb[None, :, :]))
-    return row.resize((w, h), Image.NEAREST if w % len(weights) == 0 else Image.BOX)
-
-
-def _colorbar(w, h) -> Image.Image:
-    from matplotlib import colormaps
-    x = np.linspace(0, 1, w)
-    rgb = (colormaps["viridis"](x)[:, :3] * 255).round().astype(np.uint8)
-    return Image.fromarray(np.ascontiguousarray(np.repeat(rgb[None], h, axis=0)))
 
 
 def _title(draw, W, title, subtitle_lines, y=18, width=None):
@@ -526,7 +470,7 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
            f"technique is an unbiased estimate of the same row; each is good at different paths, "
            f"and MIS keeps from each what it samples best. The weighted techniques add up to the "
            f"bidirectional estimate on the right. A length-k path has k + 2 techniques.")
-    y_head = 18 + 46 + len(_wrap(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
+    y_head = 18 + 46 + len(wrap_text(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
     y_rows = y_head + 36
     H = y_rows + len(rows) * row_h + (head_h + strip_h + 30) + 96
     img = Image.new("RGB", (W, H), BACKGROUND)
@@ -556,13 +500,13 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
             draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
                                        cell_w), font=f_small, fill=INK)
             if not r.can_sample[i]:
-                _hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
+                hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
                 draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
                 _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
                            f_tiny, cell_w, fill=MUTED, spacing=1.15)
                 continue
-            img.paste(_strip(r.unweighted[i], cell_w, strip_h, white), (x, ys))
-            img.paste(_weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
+            img.paste(strip_image(r.unweighted[i], cell_w, strip_h, white), (x, ys))
+            img.paste(weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
             draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
             draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
             if total > 0:
@@ -571,7 +515,7 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
                 note = "no light of this length"
             draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
         draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
-        img.paste(_strip(r.image, cell_w, strip_h, white), (x_comb, ys))
+        img.paste(strip_image(r.image, cell_w, strip_h, white), (x_comb, ys))
         draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
         note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
                 if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
@@ -583,7 +527,7 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     draw.text((xsep - sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
               font=f_label, fill=INK, anchor="rm")
     draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=f_small, fill=INK)
-    img.paste(_strip(bpt.image, cell_w, strip_h, white), (x_comb, ys))
+    img.paste(strip_image(bpt.image, cell_w, strip_h, white), (x_comb, ys))
     draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
 
     # legend
@@ -598,14 +542,14 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     xb = 32 + f_leg.getlength(label) + 14
     draw.text((xb, yl + 10), "0", font=f_leg, fill=INK, anchor="lm")
     xb += 16
-    img.paste(_colorbar(300, 20), (int(xb), yl))
+    img.paste(colorbar(300, 20), (int(xb), yl))
     draw.rectangle((xb, yl, xb + 300, yl + 20), outline=(180, 180, 176))
     draw.text((xb + 308, yl + 10), "1", font=f_leg, fill=INK, anchor="lm")
     xb += 350
     for swatch, text in ((NO_CONTRIBUTION, "the technique found no path through this pixel"),
                          (None, "the technique cannot sample any path of this scene")):
         if swatch is None:
-            _hatch_box(img, (int(xb), yl, int(xb) + 40, yl + 20))
+            hatch_box(img, (int(xb), yl, int(xb) + 40, yl + 20))
         else:
             draw.rectangle((xb, yl, xb + 40, yl + 20), fill=swatch)
         draw.rectangle((xb, yl, xb + 40, yl + 20), outline=(180, 180, 176))
@@ -634,13 +578,13 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
     pw, ph = 520, 410
     gx, head, foot = 26, 64, 92
     W = 32 * 2 + cols * pw + (cols - 1) * gx
-    sub = [f"One path x₀ … x{dr._sub('', k)} of length {k}, drawn once for each technique s = 0 … {k + 1}: "
+    sub = [f"One path x₀ … x{dr.subscript('', k)} of length {k}, drawn once for each technique s = 0 … {k + 1}: "
            f"s vertices come from a light sub-path (orange), t = {k + 1} − s from a camera sub-path "
            f"(blue), and the dashed connection edge joins them. Every technique importance samples "
            f"some factors of f(x̄) and leaves others to chance; no single technique importance samples "
            f"all the terms. MIS weighs each by how likely it was to build this path "
            f"({heuristic_name(mis, beta)}); the weights sum to 1."]
-    y0 = 18 + 46 + len(_wrap(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
+    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
     H = y0 + nrows * (head + ph + foot + 18) + 10
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
@@ -675,7 +619,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
         yf = y + head + ph + 8
         if able:
             w = ex["weights"][s]
-            draw.text((x, yf), f"w{dr._sub('', s)} = {w:.3f}", font=f_w, fill=INK)
+            draw.text((x, yf), f"w{dr.subscript('', s)} = {w:.3f}", font=f_w, fill=INK)
             bar_x = x + 150
             draw.rectangle((bar_x, yf + 6, bar_x + 240, yf + 22), outline=(180, 180, 176))
             draw.rectangle((bar_x, yf + 6, bar_x + 240 * float(w), yf + 22), fill=(45, 45, 45))
@@ -684,7 +628,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
             if note:
                 draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
         else:
-            draw.text((x, yf), f"w{dr._sub('', s)} = 0", font=f_w, fill=MUTED)
+            draw.text((x, yf), f"w{dr.subscript('', s)} = 0", font=f_w, fill=MUTED)
             draw.text((x, yf + 36), "cannot sample this path: " + cannot_sample_reason(scene, s, k, ex),
                       font=f_s, fill=MUTED)
             if note:
@@ -700,7 +644,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
 # =====================================================================================
 
 def _bars(nums, s_conn, mis, beta, size, highlight):
-    fig = _mpl_figure(size)
+    fig = mpl_figure(size)
     ax = fig.add_axes([0.13, 0.2, 0.84, 0.68])
     k = nums["k"]
     S = k + 2
@@ -732,26 +676,26 @@ def _bars(nums, s_conn, mis, beta, size, highlight):
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     ax.grid(axis="y", color="0.88", zorder=0)
-    return _mpl_image(fig)
+    return mpl_image(fig)
 
 
 def _sweep_plot(data, size):
     sw = data["sweep"]
     s = data["s"]
-    fig = _mpl_figure(size)
+    fig = mpl_figure(size)
     ax = fig.add_axes([0.16, 0.25, 0.80, 0.72])
     r = sw["r"]
     ax.loglog(r, sw["unweighted"], color="0.55", lw=2.4, ls="--",
-              label=f"f / p{dr._sub('', s)}: technique s = {s} alone")
+              label=f"f / p{dr.subscript('', s)}: technique s = {s} alone")
     ax.loglog(r, sw["weight"], color=np.array(dr.CAMERA_PATH) / 255, lw=2.6,
-              label=f"w{dr._sub('', s)}: its MIS weight")
+              label=f"w{dr.subscript('', s)}: its MIS weight")
     ax.loglog(r, sw["weighted"], color="black", lw=2.8,
-              label=f"w{dr._sub('', s)} · f / p{dr._sub('', s)}: what MIS adds")
+              label=f"w{dr.subscript('', s)} · f / p{dr.subscript('', s)}: what MIS adds")
     if data["short"] is not None:
         ax.axvline(data["short"]["r"], color="0.35", lw=1.2, ls=":")
         ax.text(data["short"]["r"] * 0.88, ax.get_ylim()[1] * 0.6, "the middle\npanel's edge",
                 color="0.35", fontsize=11, va="top", ha="left")
-    ax.set_xlabel(f"connection length ‖{_x(s - 1)} − {_x(s)}‖", fontsize=13)
+    ax.set_xlabel(f"connection length ‖{vertex_name(s - 1)} − {vertex_name(s)}‖", fontsize=13)
     ax.tick_params(labelsize=11)
     ax.grid(True, which="major", color="0.88")
     ax.set_facecolor(np.array(BACKGROUND) / 255)
@@ -759,7 +703,7 @@ def _sweep_plot(data, size):
         ax.spines[side].set_visible(False)
     ax.invert_xaxis()
     ax.legend(loc="upper center", bbox_to_anchor=(0.42, -0.09), fontsize=12, frameon=False)
-    return _mpl_image(fig)
+    return mpl_image(fig)
 
 
 def _inset_place(panel: Image.Image, path_mask: np.ndarray, size: int, near, margin: int = 6,
@@ -796,16 +740,16 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
     sweep_w = 540
     gx = 30
     W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
-    conn = f"{_x(s - 1)}{_x(s)}"
-    sub = [f"Technique s = {s}, t = {data['k'] + 1 - s} builds {_x(0)}{_x(1)} from the light and "
-           f"{_x(3)}{_x(2)} from the camera and connects them by the edge {conn}. Nothing samples "
-           f"that edge, so its estimate f / p{dr._sub('', s)} keeps the geometry term "
-           f"G({_x(s - 1)}↔{_x(s)}) ∝ 1 / ‖{_x(s - 1)} − {_x(s)}‖, which diverges as the edge "
+    conn = f"{vertex_name(s - 1)}{vertex_name(s)}"
+    sub = [f"Technique s = {s}, t = {data['k'] + 1 - s} builds {vertex_name(0)}{vertex_name(1)} from the light and "
+           f"{vertex_name(3)}{vertex_name(2)} from the camera and connects them by the edge {conn}. Nothing samples "
+           f"that edge, so its estimate f / p{dr.subscript('', s)} keeps the geometry term "
+           f"G({vertex_name(s - 1)}↔{vertex_name(s)}) ∝ 1 / ‖{vertex_name(s - 1)} − {vertex_name(s)}‖, which diverges as the edge "
            f"shrinks: the splotches of VPL rendering. The techniques that do sample the edge (by "
-           f"shooting a ray from {_x(s - 1)} or from {_x(s)}) have a pdf ∝ 1 / ‖{_x(s - 1)} − {_x(s)}‖ "
+           f"shooting a ray from {vertex_name(s - 1)} or from {vertex_name(s)}) have a pdf ∝ 1 / ‖{vertex_name(s - 1)} − {vertex_name(s)}‖ "
            f"for the same path, so MIS ({heuristic_name(mis, beta)}) gives the connection a weight "
-           f"∝ ‖{_x(s - 1)} − {_x(s)}‖, and the weighted estimate stays finite."]
-    y0 = 18 + 46 + len(_wrap(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
+           f"∝ ‖{vertex_name(s - 1)} − {vertex_name(s)}‖, and the weighted estimate stays finite."]
+    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
     text_h = 104
     H = y0 + 64 + ph + 10 + bar_h + text_h + 20
     img = Image.new("RGB", (W, H), BACKGROUND)
@@ -823,10 +767,10 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
         y = y0
         nums = data[key]
         draw.text((x, y), title, font=f_t, fill=INK)
-        draw.text((x, y + 32), what + f" ({_x(1)}: light sub-path, {_x(2)}: camera sub-path)",
+        draw.text((x, y + 32), what + f" ({vertex_name(1)}: light sub-path, {vertex_name(2)}: camera sub-path)",
                   font=f_n, fill=(70, 70, 70))
         if nums is None:
-            _hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
+            hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
                        font(18))
             continue
         canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
@@ -841,10 +785,10 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
         img.paste(_bars(nums, s, mis, beta, (pw, bar_h), dr.CONNECTION), (x, yb))
         yt = yb + bar_h + 4
         u, w = nums["unweighted"][s], nums["weights"][s]
-        draw.text((x + 10, yt), f"‖{_x(1)} − {_x(2)}‖ = {nums['r']:.3g}", font=f_big, fill=INK)
-        draw.text((x + 10, yt + 30), f"technique s = {s} alone:  f / p{dr._sub('', s)} = {u:.3g}",
+        draw.text((x + 10, yt), f"‖{vertex_name(1)} − {vertex_name(2)}‖ = {nums['r']:.3g}", font=f_big, fill=INK)
+        draw.text((x + 10, yt + 30), f"technique s = {s} alone:  f / p{dr.subscript('', s)} = {u:.3g}",
                   font=f_txt, fill=INK)
-        draw.text((x + 10, yt + 56), f"with MIS:  w{dr._sub('', s)} · f / p{dr._sub('', s)} = "
+        draw.text((x + 10, yt + 56), f"with MIS:  w{dr.subscript('', s)} · f / p{dr.subscript('', s)} = "
                   f"{w:.3g} × {u:.3g} = {w * u:.3g}", font=f_txt, fill=INK)
         draw.text((x + 10, yt + 82), "(f / p: the estimate of the path's pixel, W·m⁻¹·rad⁻¹)",
                   font=font(14), fill=MUTED)
@@ -853,10 +797,10 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
     x = 32 + 2 * (pw + gx)
     y = y0
     draw.text((x, y), "As the edge shrinks", font=f_t, fill=INK)
-    draw.text((x, y + 32), f"the short path, {_x(1)} and {_x(2)} slid into the corner"
+    draw.text((x, y + 32), f"the short path, {vertex_name(1)} and {vertex_name(2)} slid into the corner"
               if data["sweep"] is not None else "", font=f_n, fill=(70, 70, 70))
     if data["sweep"] is None:
-        _hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph),
+        hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph),
                    "no lit corner in view of the camera", font(18))
     else:
         plot = _sweep_plot(data, (sweep_w, ph + 10 + bar_h))
@@ -864,8 +808,8 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
         yt = y + 64 + ph + 10 + bar_h + 4
         sw = data["sweep"]
         lo, hi = float(sw["weighted"].min()), float(sw["weighted"].max())
-        _paragraph(draw, (x + 10, yt), f"f / p{dr._sub('', s)} grows like 1 / ‖{_x(1)} − {_x(2)}‖, "
-                   f"w{dr._sub('', s)} falls like ‖{_x(1)} − {_x(2)}‖; their product stays between "
+        _paragraph(draw, (x + 10, yt), f"f / p{dr.subscript('', s)} grows like 1 / ‖{vertex_name(1)} − {vertex_name(2)}‖, "
+                   f"w{dr.subscript('', s)} falls like ‖{vertex_name(1)} − {vertex_name(2)}‖; their product stays between "
                    f"{lo:.2g} and {hi:.2g}.", f_txt, sweep_w - 20)
     return img
 
@@ -924,7 +868,7 @@ def _with_inset(scene, canvas, tf, nums, s):
     mag = size / (2 * half) / tf.scale
     d.text((ox + 8, oy + size - 8), f"×{mag:.0f}", font=font(16, bold=True), fill=INK, anchor="ld",
            stroke_width=3, stroke_fill=BACKGROUND)
-    d.text((ox + size - 8, oy + size - 8), f"‖{_x(s - 1)} − {_x(s)}‖ = {r:.2g}", font=font(15),
+    d.text((ox + size - 8, oy + size - 8), f"‖{vertex_name(s - 1)} − {vertex_name(s)}‖ = {r:.2g}", font=font(15),
            fill=INK, anchor="rd", stroke_width=3, stroke_fill=BACKGROUND)
     return out
 

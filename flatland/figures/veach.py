@@ -26,9 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .vpl import draw_strips, label_surfaces, scene_thumbnail, surface_runs
-from ..output import auto_white
 from ..integrators.bpt import render_techniques
+from .draw import scene_thumbnail
+from .page import pyplot_figure
+from .strips import draw_strips
+from .surfaces import label_surfaces, surface_runs
 
 SCENE = "veach_mis"
 BSDF_COLOR = "#2166ac"
@@ -135,13 +137,6 @@ def compute(scene, quick: bool, seed: int) -> dict:
     return {"data": data, "show": show, "hi": hi, "rv": rv, "pix": pix, "ref": ref}
 
 
-def _fig(size):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt.figure(figsize=size, dpi=100)
-
-
 def main_figure(scene, res):
     d = res["data"]
     P = d["pixels"]
@@ -150,7 +145,7 @@ def main_figure(scene, res):
     ref = res["ref"]
     runs = surface_runs(scene, _names(scene))
     plate_runs = [(a, b, name) for a, b, name, _ in runs if name.startswith("plate")]
-    fig = _fig((16, 19))
+    fig = pyplot_figure((16, 19))
     outer = fig.add_gridspec(4, 1, height_ratios=[1.05, 2.6, 1.0, 0.8], hspace=0.2, left=0.105, right=0.985,
                              top=0.935, bottom=0.035)
     fig.suptitle("Veach's MIS scene in flatland: BSDF sampling, light sampling, and MIS of the two",
@@ -273,7 +268,7 @@ def grid_figure(scene, res):
     n_p, n_l = len(plates), len(lights)
     share = np.full((n_p, n_l), np.nan)
     cell = {(c["plate"], c["light"]): c for c in d["cells"]}
-    fig = _fig((13, 8.8))
+    fig = pyplot_figure((13, 8.8))
     ax = fig.add_axes([0.2, 0.1, 0.62, 0.72])
     cmap = mcolors.LinearSegmentedColormap.from_list("wl", [LIGHT_COLOR, "#f7f7f7", BSDF_COLOR])
     for i, pl in enumerate(plates):

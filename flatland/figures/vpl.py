@@ -35,20 +35,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..output import auto_white, srgb
 from ..integrators.bpt import render_bpt
-from ..scene import Material, Scene, compile_scene
 from ..integrators.vpl import render_vpl
+from ..scene import Material, Scene, compile_scene
+from .draw import scene_thumbnail
+from .page import pyplot_figure
+from .strips import auto_white, draw_strips
+from .surfaces import label_surfaces, pixel_hits, surface_runs
 
 KMIN, KMAX = 3, 4
 GLOSSY_EXPONENT = 1000.0
-
-#: names of the Cornell box's segments, by (shape name, segment index)
-_CORNELL_NAMES = {
-    "walls": ["floor", "green wall", "ceiling", "red wall"],
-    "tall box": ["tall box bottom", "tall box, right side", "tall box top", "tall box, left side"],
-    "short box": ["short box bottom", "short box, right side", "short box top", "short box, left side"],
-}
 
 
 # =====================================================================================
@@ -73,128 +69,8 @@ def vpl_scenes() -> dict:
 
 
 # =====================================================================================
-# helpers shared with the other figure modules
+# measures
 # =====================================================================================
-
-def pixel_hits(scene: Scene):
-    """For each pixel centre: the first segment its camera ray hits (−1: none) and where."""
-    from ..kernels.geometry import intersect_many
-    sd = compile_scene(scene)
-    cam = scene.camera
-    P = cam.pixels
-    u = -cam.tan_half + (np.arange(P) + 0.5) * cam.pixel_width
-    d = np.asarray(cam.direction)[None, :] + u[:, None] * np.asarray(cam.right)[None, :]
-    d /= np.linalg.norm(d, axis=1)[:, None]
-    o = np.repeat(np.asarray(cam.position, float)[None, :], P, axis=0)
-    t = np.zeros(P)
-    seg = np.zeros(P, dtype=np.int64)
-    intersect_many(sd, np.ascontiguousarray(o), np.ascontiguousarray(d), 1e-9, 1e30, t, seg)
-    pts = o + np.where(seg >= 0, t, 0.0)[:, None] * d
-    return seg, pts
-
-
-def segment_names(scene: Scene, names=None) -> list[str]:
-    """A name for every segment, in compile order (shape name, or a per-segment table)."""
-    names = _CORNELL_NAMES if names is None else names
-    out = []
-    for sh in scene.shapes:
-        n = len(sh.materials)
-        if sh.name in names:
-            out += list(names[sh.name])
-        else:
-            out += [sh.name or "shape"] * n
-    return out
-
-
-def surface_runs(scene: Scene, names=None) -> list[tuple[int, int, str, bool]]:
-    """Runs of pixels that see the same surface: (first, last, name, starts_at_corner).
-
-    ``starts_at_corner`` is True when the run meets the previous one in a *concave*
-    corner: no jump in depth, and each surface in front of the other (so that VPLs on
-    one come arbitrarily close to points on the other).  A convex edge or an occlusion
-    edge is not a corner.
-    """
-    seg, pts = pixel_hits(scene)
-    sd = compile_scene(scene)
-    cam = np.asarray(scene.camera.position, float)
-    nm = segment_names(scene, names)
-    label = [nm[s] if s >= 0 else "(nothing)" for s in seg]
-
-    def facing(j):  # the hit surface's normal, turned toward the camera
-        n = sd.seg_n[seg[j]]
-        return n if np.dot(n, cam - pts[j]) > 0 else -n
-
-    bounds = [0] + [j for j in range(1, len(label)) if label[j] != label[j - 1]] + [len(label)]
-    runs = []
-    for i in range(len(bounds) - 1):
-        a, b = bounds[i], bounds[i + 1] - 1
-        corner = False
-        if a > 0 and seg[a] >= 0 and seg[a - 1] >= 0:
-            x = 0.5 * (pts[a] + pts[a - 1])
-            if float(np.hypot(*(pts[a] - pts[a - 1]))) < 0.05:
-                far_b = pts[min(a + 3, b)]
-                far_a = pts[max(a - 4, bounds[i - 1])]
-                corner = (np.dot(facing(a - 1), far_b - x) > 1e-9 and np.dot(facing(a), far_a - x) > 1e-9)
-        runs.append((a, b, label[a], bool(corner)))
-    return runs
-
-
-def strip_rgb(values, white: float) -> np.ndarray:
-    """A 1D image as a [1, P, 3] sRGB array, white = the radiance drawn as white."""
-    v = srgb(np.asarray(values, float) / white)
-    return np.repeat(v[None, :, None], 3, axis=2)
-
-
-def draw_strips(ax, rows, white: float, P: int):
-    """Stack labelled strips in one axes: rows = [(label, values or None, note)]."""
-    n = len(rows)
-    img = np.full((2 * n - 1, P, 3), 255, dtype=np.uint8)
-    for i, (_, values, _) in enumerate(rows):
-        img[2 * i] = strip_rgb(values, white)[0] if values is not None else 200
-    ax.imshow(img, aspect="auto", interpolation="nearest", extent=(-0.5, P - 0.5, 2 * n - 1.5, -0.5))
-    ax.set_yticks([2 * i for i in range(n)])
-    ax.set_yticklabels([r[0] for r in rows], fontsize=10)
-    ax.tick_params(axis="y", length=0)
-    for i, (_, _, note) in enumerate(rows):
-        if note:
-            ax.text(P - 0.5 + P * 0.01, 2 * i, note, fontsize=9, va="center", ha="left", color="#555",
-                    clip_on=False)
-    for side in ("top", "right", "left", "bottom"):
-        ax.spines[side].set_visible(False)
-    ax.set_xticks([])
-
-
-def label_surfaces(ax, runs, y: float = 1.0, fontsize: float = 8.5, min_width: int = 5):
-    """Names of the surfaces above an image-axis plot, boundaries as faint lines, corners marked."""
-    import matplotlib.transforms as mt
-    trans = mt.blended_transform_factory(ax.transData, ax.transAxes)
-    for a, b, name, corner in runs:
-        if b - a + 1 >= min_width:
-            ax.text(0.5 * (a + b), y + 0.01, name, transform=trans, ha="center", va="bottom",
-                    fontsize=fontsize, color="#444")
-        if a > 0:
-            ax.axvline(a - 0.5, color="#999" if not corner else "#c51b7d", lw=0.6 if not corner else 1.2,
-                       ls=":" if not corner else "--", zorder=0)
-            if corner:
-                ax.text(a - 0.5, y - 0.02, "corner", transform=trans, ha="center", va="top",
-                        fontsize=fontsize, color="#c51b7d",
-                        bbox=dict(boxstyle="round,pad=0.15", fc="white", ec="none", alpha=0.8))
-
-
-def scene_thumbnail(ax, scene: Scene, size=(360, 360)):
-    """The scene diagram (flatland.figures.draw) in an axes, or its name if drawing fails."""
-    try:
-        from .draw import draw_scene, finish
-        canvas, tf = draw_scene(scene, size=size)
-        ax.imshow(np.asarray(finish(canvas, tf)))
-    except Exception as e:  # the diagram is a courtesy; a figure without it still makes its point
-        ax.text(0.5, 0.5, f"{scene.name}\n(diagram unavailable: {type(e).__name__})", ha="center",
-                va="center", transform=ax.transAxes)
-    ax.set_xticks([])
-    ax.set_yticks([])
-    for side in ax.spines.values():
-        side.set_visible(False)
-
 
 def _mean_se(images):
     """Image mean per replica → (mean, standard error) over replicas."""
@@ -346,26 +222,19 @@ def compute(scene: Scene, key: str, quick: bool, seed: int) -> dict:
 # the figures
 # =====================================================================================
 
-def _fig(size):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt.figure(figsize=size, dpi=100)
-
-
 def splotch_figure(scene: Scene, key: str, res: dict):
     d, a = res["data"], res["arrays"]
     sp = d["splotches"]
     P = d["pixels"]
     R = a["ref"]
     runs = surface_runs(scene)
-    fig = _fig((15, 8.6))
+    fig = pyplot_figure((15, 8.6))
     gs = fig.add_gridspec(2, 2, width_ratios=[1, 3.3], height_ratios=[1, 2.1], hspace=0.16, wspace=0.1,
                           left=0.015, right=0.835, top=0.84, bottom=0.07)
     what = (f"The tall box is glossy (exponent {GLOSSY_EXPONENT:g}): a spiky BRDF at one end of the "
             "connection makes c = f_s G f_s huge" if key == "glossy"
             else "All diffuse: c = f_s G f_s diverges as a VPL comes close to the shaded point (G = cos cos / r)")
-    fig.suptitle(f"VPL rendering = one bidirectional technique (s = k−1, t = 2): splotches are variance",
+    fig.suptitle("VPL rendering = one bidirectional technique (s = k−1, t = 2): splotches are variance",
                  x=0.015, ha="left", fontsize=16, fontweight="bold")
     fig.text(0.015, 0.925, f"{scene.name}.  {what}.", fontsize=11, color="#333")
     fig.text(0.015, 0.915,
@@ -417,7 +286,7 @@ def splotch_figure(scene: Scene, key: str, res: dict):
 def clamping_figure(scenes: dict, results: dict):
     import matplotlib.ticker as mticker
     keys = list(results)
-    fig = _fig((15, 11.5))
+    fig = pyplot_figure((15, 11.5))
     outer = fig.add_gridspec(1, 2, width_ratios=[1.0, 1.5], left=0.06, right=0.985, top=0.87,
                              bottom=0.06, wspace=0.17)
     fig.suptitle("Clamping VPL contributions: bounded splotches, at the price of energy",

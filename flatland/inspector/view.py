@@ -46,8 +46,8 @@ from matplotlib.widgets import RadioButtons, Slider
 
 from ..figures.draw import (CAMERA, CAMERA_FILL, CAMERA_PATH, CONNECTION, DIELECTRIC, DIFFUSE,
                             EMITTER, EMITTER_EDGE, GLOSSY, GLOW, LIGHT_PATH, MIRROR)
+from ..figures.page import BACKGROUND, INK, MUTED
 from ..kernels.mis import HEURISTICS
-from ..output import BACKGROUND, INK, MUTED
 from .state import InspectorState
 
 
