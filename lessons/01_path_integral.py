@@ -46,7 +46,7 @@ import math
 
 import numpy as np
 
-from flatland import lessons_check as lc
+from flatland import lessons as lc
 
 plt = lc.pyplot()          # Agg when run as a script: figures go to lessons/figures/
 

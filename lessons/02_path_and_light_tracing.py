@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from flatland import lessons_check as lc
+from flatland import lessons as lc
 from flatland import render_techniques
 from flatland.reference import scenes as ref_scenes
 from flatland.reference.quadrature import quadrature_image

@@ -37,11 +37,11 @@ import math
 
 import numpy as np
 
-from flatland import lessons_check as lc
+from flatland import lessons as lc
 from flatland import load_scene, render_techniques
-from flatland.reference.furnace import furnace_value
 from flatland.integrators.bpt import render_bpt
 from flatland.integrators.vpl import render_vpl
+from flatland.reference.furnace import furnace_value
 
 plt = lc.pyplot()
 

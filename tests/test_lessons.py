@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flatland import lessons_check as lc
-from flatland.lessons_check import ExerciseError
+from flatland import lessons as lc
+from flatland.lessons import ExerciseError
 
 ROOT = Path(__file__).resolve().parents[1]
 LESSONS = ROOT / "lessons"

@@ -33,7 +33,7 @@
 # %%
 import numpy as np
 
-from flatland import lessons_check as lc
+from flatland import lessons as lc
 from flatland.integrators import mis1d
 
 plt = lc.pyplot()

@@ -40,12 +40,12 @@ from dataclasses import replace
 import numpy as np
 
 from flatland import compile_scene, load_scene, render_techniques
-from flatland import lessons_check as lc
-from flatland.reference.contribution import measurement_contribution
+from flatland import lessons as lc
+from flatland.integrators.bpt import render_bpt
 from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import BALANCE
+from flatland.reference.contribution import measurement_contribution
 from flatland.reference.mis import PathPdfs
-from flatland.integrators.bpt import render_bpt
 
 plt = lc.pyplot()
 

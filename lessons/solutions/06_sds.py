@@ -36,7 +36,7 @@ from dataclasses import replace
 import numpy as np
 
 from flatland import PointLight, load_scene, render_techniques
-from flatland import lessons_check as lc
+from flatland import lessons as lc
 from flatland.figures.sds import caustic_pixels
 
 plt = lc.pyplot()

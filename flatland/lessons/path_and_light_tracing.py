@@ -1,0 +1,238 @@
+"""Checks of lesson 2 (``lessons/02_path_and_light_tracing.py``): next event and light tracing.
+
+Exercises 2.1 ``next_event_point_light`` (the radiance a point light gives a surface
+point) and 2.2 ``light_tracing_contribution`` (a light vertex connected to the
+pinhole: its pixel and its value, with W_e = 1/(Δu cos³θ)).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from .diagnosis import (ExerciseError, RTOL, as_number, call_exercise, diagnose_scalar,
+                        first_index, fmt, fmt_args, mistake_key, say, seeded_rng, unit_vectors)
+
+
+def reference_next_event_point_light(x, n_x, f_x, light_pos, intensity) -> float:
+    """L(x → camera) from a point light: f_s · E, E = I |cos θ_x| / r (visibility 1)."""
+    d = np.asarray(light_pos, float) - np.asarray(x, float)
+    r = math.hypot(d[0], d[1])
+    return f_x * intensity * abs(float(np.dot(n_x, d))) / r / r
+
+
+def check_next_event_point_light(next_event_point_light) -> None:
+    """Exercise 2.1: ``next_event_point_light(x, n_x, f_x, light_pos, intensity)``.
+
+    The radiance that x reflects toward the camera from a point light of intensity I,
+    f_s · I |cos θ_x| / ‖light − x‖ (visibility 1, x seen from the lit side).
+    Diagnoses: 1/r² (3D), a missing cosine, signed or clamped cosines, a forgotten
+    f_s or I, stray factors of 2π (the light's direction pdf) or π.
+    """
+    head = "Exercise 2.1 (next_event_point_light)"
+    rng = seeded_rng()
+    rows = []
+    while len(rows) < 160:
+        x, lp = rng.uniform(-2, 2, (2, 2))
+        (n,) = unit_vectors(rng, 1)
+        d = lp - x
+        r = math.hypot(*d)
+        c = float(n @ d) / r
+        if r < 0.05 or abs(c) < 0.05:
+            continue
+        rows.append((x, n, float(rng.uniform(0.05, 0.5)), lp, float(rng.uniform(0.2, 5)), c, r))
+    names = ("x", "n_x", "f_x", "light_pos", "intensity")
+    got, wheres = [], []
+    for x, n, f, lp, I, c, r in rows:
+        where = fmt_args(names, (x, n, f, lp, I))
+        got.append(as_number(call_exercise(next_event_point_light, (x.copy(), n.copy(), f, lp.copy(), I), head,
+                                 where), head, where))
+        wheres.append(where)
+    got = np.array(got)
+    f, I, c, r = (np.array([row[i] for row in rows]) for i in (2, 4, 5, 6))
+    want = f * I * np.abs(c) / r
+    if np.allclose(got, want, rtol=RTOL, atol=0):
+        say(f"✓ Exercise 2.1: next_event_point_light is correct ({len(rows)} random inputs)")
+        return
+    why = ("A point light of intensity I (W·rad⁻¹) gives the irradiance E = I |cos θ_x| / r in the "
+           "plane (its power 2πI spreads over a circle of circumference 2πr), and x reflects "
+           "L = f_s · E toward the camera.")
+    labels = {"f": "f_x", "I": "I", "c": "|cos θ_x|", "r": "r"}
+    known = {
+        mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D point light's falloff.", why),
+        mistake_key(1, {"r": 1}): ("the division by the distance r is missing.", why),
+        mistake_key(1, {"r": 2}): ("the cosine is computed from the unnormalised direction "
+                            "light − x (n·(light − x) = r cos θ).", why),
+        mistake_key(1, {"c": -1}): ("the cosine at x is missing.", why),
+        mistake_key(1, {"f": -1}): ("the BSDF value f_x is missing: E is the irradiance, the reflected "
+                             "radiance is f_x · E.", why),
+        mistake_key(1, {"I": -1}): ("the intensity is missing.", why),
+        mistake_key(2 * math.pi, {}): ("a factor 2π too many: next-event estimation evaluates the light "
+                                "directly, no direction pdf (1/(2π)) is involved.", why),
+        mistake_key(1 / (2 * math.pi), {}): ("a factor 1/(2π) too many: I is already per radian.", why),
+        mistake_key(1 / math.pi, {}): ("a factor 1/π too many.", why),
+    }
+    signs = [("c", c, "negative where n_x points away from the light: use |cos θ_x| (normals are the "
+                      "segments' front normals; surfaces are two-sided).")]
+    zeros = [(c < 0, "0 wherever n_x points away from the light: you clamp the cosine at zero.  "
+                     "flatland's normals are front normals and surfaces are two-sided: here the "
+                     "camera sees x from the lit side, so use |cos θ_x|.")]
+    diagnose_scalar(head, got, want, wheres, {"f": f, "I": I, "c": np.abs(c), "r": r}, labels, known,
+                     signs, zeros)
+
+
+@lru_cache(maxsize=None)
+def _camera_scene(position, look_at, fov, pixels):
+    from ..scene import Camera, Material, Scene, Shape, compile_scene
+    cam = Camera(position=position, look_at=look_at, fov=fov, pixels=pixels)
+    scene = Scene(camera=cam, materials={"lamp": Material("lamp", emission=1.0)},
+                  shapes=[Shape([(50.0, 50.0), (51.0, 50.0)], "lamp")], name="camera only")
+    return cam, compile_scene(scene)
+
+
+def reference_light_tracing_contribution(y, n_y, f_y, beta, camera):
+    """(pixel, β f_y G(y ↔ c) W_e) of a light sub-path vertex y connected to a pinhole.
+
+    Pixel and W_e = 1/(Δu cos³θ) come from flatland's camera kernel; (−1, 0) when y
+    is behind the camera or outside the field of view (visibility 1).
+    """
+    from ..kernels.camera import camera_importance
+    _, sd = _camera_scene(tuple(camera.position), tuple(camera.look_at), camera.fov, camera.pixels)
+    c = np.asarray(camera.position, float)
+    d = np.asarray(y, float) - c
+    r = math.hypot(d[0], d[1])
+    w = d / r
+    We, pixel = camera_importance(sd, c[0], c[1], w[0], w[1])
+    if pixel < 0:
+        return -1, 0.0
+    cos_c = float(w @ camera.direction)
+    cos_y = abs(float(np.dot(n_y, w)))
+    return int(pixel), beta * f_y * cos_y * cos_c / r * We
+
+
+def check_light_tracing_contribution(light_tracing_contribution) -> None:
+    """Exercise 2.2: ``light_tracing_contribution(y, n_y, f_y, beta, camera)`` → (pixel, value).
+
+    A light sub-path vertex y (normal n_y, throughput β, BSDF value f_y toward the
+    camera) connected to the pinhole ``camera`` (a :class:`flatland.Camera`): the pixel
+    it lands in and β f_y G(y ↔ c) W_e with W_e = 1/(Δu cos³θ); (−1, 0.0) outside
+    the view.  Diagnoses, for the pixel: mirrored index, off by one, equal angles for
+    equal steps of u = tan θ, points outside the view not rejected; for the value:
+    cos⁴ (3D) for cos³, a missing cosine at either end, 1/r², a missing Δu.
+    """
+    from ..scene import Camera
+    head = "Exercise 2.2 (light_tracing_contribution)"
+    rng = seeded_rng()
+    cams = []
+    for fov, P in ((70.0, 16), (40.0, 64), (110.0, 9), (90.0, 32), (25.0, 5)):
+        pos = rng.uniform(-1, 1, 2)
+        look = pos + unit_vectors(rng, 1)[0]
+        cams.append(Camera(position=tuple(pos), look_at=tuple(look), fov=fov, pixels=P))
+    rows = []
+    for cam in cams:
+        half = math.radians(cam.fov) / 2
+        for j in range(36):
+            inside = j < 30
+            theta = rng.uniform(-half, half) * 0.98 if inside else \
+                rng.choice([-1, 1]) * rng.uniform(half * 1.05, math.pi * 0.97)
+            r = math.exp(rng.uniform(math.log(0.1), math.log(4)))
+            d, rt = cam.direction, cam.right
+            w = math.cos(theta) * d + math.sin(theta) * rt
+            y = np.asarray(cam.position) + r * w
+            (n,) = unit_vectors(rng, 1)
+            if abs(float(n @ w)) < 0.05:
+                n = -w + 0.1 * rt
+                n = n / np.hypot(*n)
+            rows.append((cam, y, n, float(rng.uniform(0.05, 0.5)), float(rng.uniform(0.5, 20)), theta, r))
+    names = ("y", "n_y", "f_y", "beta", "camera")
+    gp, gv, wp, wv, wheres = [], [], [], [], []
+    for cam, y, n, f, beta, theta, r in rows:
+        where = fmt_args(names[:4], (y, n, f, beta)) + (f", camera = Camera(position={fmt(np.asarray(cam.position))}, "
+                                                         f"direction={fmt(cam.direction)}, fov={cam.fov:g}, pixels={cam.pixels})")
+        out = call_exercise(light_tracing_contribution, (y.copy(), n.copy(), f, beta, cam), head, where)
+        try:
+            pixel, value = out
+        except (TypeError, ValueError):
+            raise ExerciseError(f"{head}: should return a pair (pixel, value), got {out!r}\n"
+                                f"  on the input {where}") from None
+        try:
+            pixel = int(pixel)
+        except (TypeError, ValueError):
+            raise ExerciseError(f"{head}: the pixel should be a whole number (−1 outside the view), "
+                                f"got {pixel!r}\n  on the input {where}") from None
+        gp.append(pixel)
+        gv.append(as_number(value, head, where, "a number as the value"))
+        p, v = reference_light_tracing_contribution(y, n, f, beta, cam)
+        wp.append(p)
+        wv.append(v)
+        wheres.append(where)
+    gp, gv, wp, wv = map(np.array, (gp, gv, wp, wv))
+    if np.array_equal(gp, wp) and np.allclose(gv, wv, rtol=RTOL, atol=0):
+        say(f"✓ Exercise 2.2: light_tracing_contribution is correct ({len(rows)} vertices, "
+             f"{len(cams)} cameras)")
+        return
+    P = np.array([row[0].pixels for row in rows])
+    du = np.array([row[0].pixel_width for row in rows])
+    theta = np.array([row[5] for row in rows])
+    r = np.array([row[6] for row in rows])
+    inside = wp >= 0
+    conv = ("Pixel j covers u ∈ [−tan(φ/2) + jΔu, −tan(φ/2) + (j+1)Δu) on the image line at unit "
+            "distance, u = (ω·r)/(ω·d) = tan θ with r = camera.right (d turned clockwise); "
+            "pixel 0 is the leftmost (CONVENTIONS.md).")
+    if not np.array_equal(gp[inside], wp[inside]):
+        bad = inside & (gp != wp)
+        i = first_index(bad)
+        seen = f"  First seen at {wheres[i]}: your pixel {gp[i]}, right pixel {wp[i]}."
+        angle_pixel = np.floor((theta + np.radians([row[0].fov for row in rows]) / 2)
+                               / (np.radians([row[0].fov for row in rows]) / P)).astype(int)
+        if np.array_equal(gp[inside], (P - 1 - wp)[inside]):
+            raise ExerciseError(f"{head}: the pixel index is mirrored (you count from the right).\n"
+                                f"  {conv}\n{seen}")
+        returned = inside & (gp >= 0)
+        if np.all(np.abs(gp - wp)[returned] <= 1) and not np.array_equal(gp[returned], wp[returned]):
+            raise ExerciseError(f"{head}: the pixel is off by one on some inputs: round down, "
+                                f"j = floor((u + tan(φ/2)) / Δu).\n  {conv}\n{seen}")
+        if np.array_equal(gp[inside], np.clip(angle_pixel, 0, P - 1)[inside]):
+            raise ExerciseError(f"{head}: your pixels are equal steps of the angle θ; they are equal "
+                                f"steps of u = tan θ on the image line.\n  {conv}\n{seen}")
+        raise ExerciseError(f"{head}: wrong pixel for a vertex inside the view.\n  {conv}\n{seen}")
+    outside = ~inside
+    if np.any((gp[outside] >= 0) | (gv[outside] != 0)):
+        i = first_index(outside & ((gp >= 0) | (gv != 0)))
+        raise ExerciseError(f"{head}: this vertex is outside the camera's view (behind it, or "
+                            f"|u| ≥ tan(φ/2)): return (−1, 0.0).\n  on the input {wheres[i]} "
+                            f"you returned ({gp[i]}, {fmt(gv[i])}).")
+    cos_c = np.cos(theta)
+    cos_y = np.array([abs(float(row[2] @ ((row[1] - np.asarray(row[0].position)) / row[6]))) for row in rows])
+    f = np.array([row[3] for row in rows])
+    beta = np.array([row[4] for row in rows])
+    why = ("β f_y G W_e with G = |cos θ_y| cos θ / r (one power of distance; θ is the angle at the "
+           "camera, from the view direction) and W_e = 1/(Δu cos³θ) in 2D (CONVENTIONS.md), so the "
+           "value is β f_y |cos θ_y| / (r Δu cos²θ).")
+    labels = {"cc": "cos θ", "cy": "|cos θ_y|", "r": "r", "du": "Δu", "P": "P",
+              "f": "f_y", "b": "β", "th": "tan(φ/2)"}
+    known = {
+        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e = 1/(Δu cos⁴θ), which is "
+                              "the 3D importance (in the plane it is cos³θ), or the cosine at the "
+                              "camera is missing from G.", why),
+        mistake_key(1, {"cc": 1}): ("your value has one cos θ too many: W_e = 1/(Δu cos³θ) (did you write "
+                             "cos²θ?), times cos θ in G.", why),
+        mistake_key(1, {"cc": 2}): ("your value is cos²θ too small: W_e's 1/cos³θ is missing, or written as "
+                             "1/cos θ.", why),
+        mistake_key(1, {"cc": 3}): ("W_e's 1/cos³θ is missing.", why),
+        mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D geometry term.", why),
+        mistake_key(1, {"r": 1}): ("the 1/r of the geometry term is missing.", why),
+        mistake_key(1, {"du": 1}): ("the 1/Δu of W_e is missing (Δu = camera.pixel_width, the pixel's "
+                             "width on the image line).", why),
+        mistake_key(1, {"P": -1}): ("you divide by the image's full width 2 tan(φ/2) instead of the pixel's "
+                            "width Δu.", why),
+        mistake_key(1, {"cy": -1}): ("the cosine at y is missing from G.", why),
+        mistake_key(1, {"f": -1}): ("f_y is missing.", why),
+        mistake_key(1, {"b": -1}): ("the throughput β is missing.", why),
+    }
+    sel = inside
+    fac = {"cc": cos_c, "cy": cos_y, "r": r, "du": du, "P": P.astype(float), "f": f, "b": beta}
+    diagnose_scalar(head, gv[sel], wv[sel], [w for w, s in zip(wheres, sel) if s],
+                     {k: v[sel] for k, v in fac.items()}, labels, known)
