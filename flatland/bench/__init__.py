@@ -4,7 +4,7 @@ Printed, never asserted (speed targets live here, not in tests):
 
 * closest-hit ray casts per second against closed polygons of 16 … 10⁶ segments,
   one thread and all threads, beside the same brute-force loop in plain C
-  (``flatland/benchmarks/raycast.py``);
+  (``flatland/bench/raycast.py``);
 * samples per second of each technique on its own (its own sub-paths only) and of
   bidirectional path tracing with MIS (sub-path reuse, every technique), at path
   lengths 2, 4, 8, 16, in the Cornell box and the pool;
@@ -17,13 +17,14 @@ Printed, never asserted (speed targets live here, not in tests):
 
 A "sample" is one pixel sample: one camera and one light sub-path and every
 technique evaluated on them (for a single technique: the sub-paths it needs).
+
+The ray-casting benchmark is :mod:`.raycast`; :mod:`.machine` records what both ran on.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -31,28 +32,12 @@ import time
 
 import numpy as np
 
-
-def machine() -> dict:
-    """What the figures were measured on."""
-    import numba
-    cpu = platform.processor() or "unknown"
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "numba_threads": numba.config.NUMBA_NUM_THREADS,
-            "python": platform.python_version(), "numpy": np.__version__, "numba": numba.__version__,
-            "platform": platform.platform(), "date": time.strftime("%Y-%m-%d %H:%M"),
-            "loadavg": _loadavg()}
+from .machine import loadavg, machine
 
 
 def _time_render(scene, sd, k_min, k_max, spp, techniques=None, independent=False, repeats=3):
     """Best of ``repeats`` wall-clock seconds of one render (kernels already compiled)."""
-    from .integrators.bpt import render_bpt
+    from ..integrators.bpt import render_bpt
     best = np.inf
     for r in range(repeats):
         t0 = time.perf_counter()
@@ -64,8 +49,8 @@ def _time_render(scene, sd, k_min, k_max, spp, techniques=None, independent=Fals
 
 def technique_throughput(names=("cornell", "pool"), lengths=(2, 4, 8, 16), quick=False) -> list[dict]:
     """Samples per second per technique (independent sub-paths) and for BPT with MIS."""
-    from . import load_scene
-    from .scene import compile_scene
+    from .. import load_scene
+    from ..scene import compile_scene
     rows = []
     for name in names:
         scene = load_scene(name)
@@ -87,8 +72,8 @@ def technique_throughput(names=("cornell", "pool"), lengths=(2, 4, 8, 16), quick
 
 def length_scaling(name="cornell", lengths=(2, 4, 8, 16, 32), quick=False) -> dict:
     """Seconds per sample of all techniques of length k (one length at a time), and the slope."""
-    from . import load_scene
-    from .scene import compile_scene
+    from .. import load_scene
+    from ..scene import compile_scene
     scene = load_scene(name)
     sd = compile_scene(scene)
     P = scene.camera.pixels
@@ -104,14 +89,6 @@ def length_scaling(name="cornell", lengths=(2, 4, 8, 16, 32), quick=False) -> di
             "loglog_slope": slope, "loglog_slope_longest": tail}
 
 
-def _loadavg():
-    try:
-        with open("/proc/loadavg") as f:
-            return float(f.read().split()[0])
-    except (OSError, ValueError, IndexError):
-        return None
-
-
 def thread_speedup(name="cornell", k=4, quick=False) -> dict:
     """One thread against all threads, BPT with MIS; best of several wall-clock runs.
 
@@ -120,9 +97,9 @@ def thread_speedup(name="cornell", k=4, quick=False) -> dict:
     from the machine (other processes on the cores), not from the renderer.
     """
     import numba
-    from . import load_scene
-    from .integrators.bpt import render_bpt
-    from .scene import compile_scene
+    from .. import load_scene
+    from ..integrators.bpt import render_bpt
+    from ..scene import compile_scene
     scene = load_scene(name)
     sd = compile_scene(scene)
     P = scene.camera.pixels
@@ -130,7 +107,7 @@ def thread_speedup(name="cornell", k=4, quick=False) -> dict:
     _time_render(scene, sd, k, k, 1, repeats=1)
     n_all = numba.config.NUMBA_NUM_THREADS
     old = numba.get_num_threads()
-    load_before = _loadavg()
+    load_before = loadavg()
 
     def best(repeats):
         wall, cpu = np.inf, np.inf
@@ -151,7 +128,7 @@ def thread_speedup(name="cornell", k=4, quick=False) -> dict:
     return {"scene": name, "length": k, "threads": n_all, "one_thread_sps": P * spp / one,
             "all_threads_sps": P * spp / many, "speedup": one / many,
             "cpu_efficiency": one_cpu / many_cpu if many_cpu > 0 else None,
-            "loadavg": [load_before, _loadavg()]}
+            "loadavg": [load_before, loadavg()]}
 
 
 # Peak memory is the child's VmHWM (Linux): ru_maxrss would be wrong, since Linux
@@ -179,8 +156,7 @@ print("MAXRSS_KB", peak)
 
 # the same render through the Python API: start-up without the command line's imports
 _API = """
-from flatland import load_scene
-from flatland.integrators.bpt import render_techniques
+from flatland import load_scene, render_techniques
 render_techniques(load_scene("cornell"), length=4, spp=64)
 """
 
@@ -212,7 +188,7 @@ def startup() -> dict:
 
 
 def run(quick: bool = False, progress: bool = True) -> dict:
-    from .benchmarks import raycast
+    from . import raycast
     steps = [("raycast", lambda: raycast.run(quick)),
              ("techniques", lambda: technique_throughput(quick=quick,
                                                          lengths=(2, 4) if quick else (2, 4, 8, 16))),
@@ -225,7 +201,7 @@ def run(quick: bool = False, progress: bool = True) -> dict:
         if progress:
             print(f"[bench] {name} …", file=sys.stderr, flush=True)
         results[name] = fn()
-    results["machine"]["loadavg_end"] = _loadavg()
+    results["machine"]["loadavg_end"] = loadavg()
     return results
 
 
@@ -238,7 +214,7 @@ def report(r: dict) -> str:
              f"load average {m.get('loadavg')} at the start, {m.get('loadavg_end')} at the end"
              + ("   (other work on the machine: timings are noisy)"
                 if max(m.get("loadavg") or 0, m.get("loadavg_end") or 0) > 0.5 else ""), ""]
-    from .benchmarks import raycast
+    from . import raycast
     lines.append(raycast.report(r["raycast"]))
     lines += ["", "samples per second (a sample = one pixel sample; target: cornell k = 4 "
               "BPT+MIS ≥ 300,000):",

@@ -24,14 +24,12 @@ machine costs a minute, not half an hour; the report says how many runs started
 idle.  numba compiles for the host CPU, gcc -O2 for baseline x86-64; both
 brute-force loops are scalar and branchy.
 
-    python -m flatland.benchmarks.raycast [--quick]     (or: flatland bench)
+    python -m flatland.bench.raycast [--quick]     (or: flatland bench)
 """
 
 from __future__ import annotations
 
 import ctypes
-import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -40,11 +38,12 @@ import time
 from pathlib import Path
 
 if __package__ in (None, ""):  # run as a script: make the repository importable
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import numba
 import numpy as np
 
+from flatland.bench.machine import loadavg, machine
 from flatland.kernels.bvh import build_bvh
 from flatland.kernels.geometry import intersect_brute_many, intersect_many
 from flatland.scene import Camera, Material, PointLight, Scene, Shape, compile_scene
@@ -130,43 +129,6 @@ def random_rays(n: int, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
     psi = 2 * np.pi * rng.random(n)
     dirs = np.stack([np.cos(psi), np.sin(psi)], axis=1)
     return orig, dirs
-
-
-# ----------------------------------------------------------------------------------
-# machine
-
-def machine() -> dict:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    gcc = shutil.which("gcc")
-    gcc_version = None
-    if gcc:
-        out = subprocess.run([gcc, "--version"], capture_output=True, text=True).stdout
-        gcc_version = out.splitlines()[0] if out else "?"
-    return {
-        "cpu": cpu,
-        "cores": os.cpu_count(),
-        "numba_threads": numba.config.NUMBA_NUM_THREADS,
-        "numba_cpu": numba.core.config.CPU_NAME or "host",
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "gcc": gcc_version,
-        "loadavg": _loadavg(),
-    }
-
-
-def _loadavg():
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except OSError:
-        return None
 
 
 # ----------------------------------------------------------------------------------
@@ -393,7 +355,7 @@ def run(quick: bool = False) -> dict:
         result["parallel_cpu_efficiency"] = {
             n: r[f"bvh_{threads}t_cpu_rays_per_s"] / r["bvh_1t_rays_per_s"]
             for n, r in rows.items()}
-    result["machine"]["loadavg_after"] = _loadavg()
+    result["machine"]["loadavg_after"] = loadavg()
     result["idle_wait"] = {"seconds": waiter.waited, "idle_runs": waiter.idle,
                            "busy_runs": waiter.busy}
     return result

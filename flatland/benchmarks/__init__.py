@@ -1,1 +1,0 @@
-"""Benchmarks behind ``flatland bench`` (figures printed, never asserted)."""
