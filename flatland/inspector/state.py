@@ -394,7 +394,9 @@ class InspectorState:
 
     ``technique`` is None (every technique) or the s of one technique; ``spp`` the
     sample count the progressive render refines to; ``first_spp`` that of its first
-    pass (default: 256 pixel samples in all, at least 1 per pixel).
+    pass (default: 256 pixel samples in all, at least 1 per pixel).  ``lights`` are
+    the movable lights (:class:`LightSpec`), ``light_shapes`` the indices of the base
+    scene's shapes that they replace (the view draws the others as the static scene).
     """
 
     def __init__(self, scene: Scene, length: int = 3, technique: int | None = None,
@@ -403,7 +405,7 @@ class InspectorState:
                  paths_per_technique: int = 3, max_pairs: int = 16384):
         heuristic_code(mis, beta)
         self.base_scene = scene
-        self.lights, self._light_shapes = _light_specs(scene)
+        self.lights, self.light_shapes = _light_specs(scene)
         self.seed = int(seed)
         self.beta = float(beta)
         self.mis = mis
@@ -473,7 +475,7 @@ class InspectorState:
 
     def _rebuild_scene(self, initial: bool = False):
         self.scene = self.base_scene if initial else _build_scene(
-            self.base_scene, self.lights, self._light_shapes)
+            self.base_scene, self.lights, self.light_shapes)
         self.sd = compile_scene(self.scene)
         self.scene_revision += 1
 
@@ -598,12 +600,6 @@ class InspectorState:
         if i == 0:
             self.first_render_seconds = seconds
         return len(self.passes) < len(self._schedule)
-
-    def refinement(self):
-        """A generator: renders pass after pass, yielding the combined images after each."""
-        while not self.done:
-            self.step()
-            yield self.images()
 
     def refine(self, max_seconds: float | None = None) -> TechniqueImages:
         """Render passes until done (or for about ``max_seconds``); the combined images."""

@@ -137,7 +137,7 @@ class InspectorView:
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
         self.size = float(np.hypot(*(hi - lo)))
-        light_shapes = set(st._light_shapes)
+        light_shapes = set(st.light_shapes)
         for i, sh in enumerate(scene.shapes):
             if i in light_shapes:
                 continue
