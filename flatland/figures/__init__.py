@@ -11,6 +11,9 @@ Topics (each has ``write(out_dir, quick, seed)`` or, for :mod:`.techniques`,
 * :mod:`.sds`: specular–diffuse–specular paths, which no connection samples;
 * :mod:`.speed`: error against samples and against time.
 
-Shared: :mod:`.draw` (scene diagrams and paths), :mod:`.gallery` (``flatland
-figures``: every module, ``index.json`` and the README gallery).
+Shared by them: :mod:`.page` (colours, font, text, matplotlib figures on the page),
+:mod:`.strips` (1D images as strips, the cannot-sample hatch), :mod:`.draw` (scene
+diagrams and paths), :mod:`.surfaces` (which surface each pixel sees).
+:mod:`.gallery` is ``flatland figures``: every module, ``index.json`` and the README
+gallery.
 """

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..integrators import mis1d
+from .page import pyplot_figure
 
 LABELS = {"a": "p_a alone", "b": "p_b alone", "one_sample": "one-sample MIS  f / ((p_a+p_b)/2)",
           "balance": "multi-sample, balance", "power": "multi-sample, power (β = 2)"}
@@ -46,23 +47,29 @@ def orderings(table: dict) -> dict:
 
 
 def figure(pr: mis1d.Problem, table: dict):
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    """The MIS-in-1D figure: the integrand and the pdfs, the weights, what a sample is
+    worth, the claims, and the variance table."""
     I = table["integral"]
     x = np.linspace(0, 1, 4001)
     x = np.union1d(x, pr.mu2 + pr.sigma2 * np.linspace(-6, 6, 241))
-    f, pa, pb = pr.f(x), pr.p_a(x), pr.p_b(x)
-    fig = plt.figure(figsize=(14, 12.5), dpi=100)
+    fig = pyplot_figure((14, 12.5))
     gs = fig.add_gridspec(3, 2, height_ratios=[1, 1, 0.56], hspace=0.42, wspace=0.2,
                           left=0.06, right=0.985, top=0.92, bottom=0.02)
     fig.suptitle("Multiple importance sampling in 1D: two techniques, each good at one part of f",
                  fontsize=16, fontweight="bold", x=0.06, ha="left")
     fig.text(0.06, 0.948, f"I = ∫₀¹ f(x) dx = {I:.6f} (exact).  p_a matches the broad bump but its "
              "Gaussian tail is thin under the spike; p_b matches the spike.", fontsize=11, color="#555")
+    _plot_pdfs(fig.add_subplot(gs[0, 0]), pr, x, I)
+    _plot_weights(fig.add_subplot(gs[0, 1]), pr, x, I)
+    handles, labels = _plot_sample_values(fig.add_subplot(gs[1, 0]), pr, x, I)
+    _explain(fig.add_subplot(gs[1, 1]), table, handles, labels)
+    _variance_table(fig.add_subplot(gs[2, :]), table)
+    return fig
 
-    ax = fig.add_subplot(gs[0, 0])
+
+def _plot_pdfs(ax, pr: mis1d.Problem, x, I: float):
+    """The integrand (as the ideal pdf f / I) and the two pdfs, log scale."""
+    f, pa, pb = pr.f(x), pr.p_a(x), pr.p_b(x)
     ax.fill_between(x, f / I, 1e-9, color="#bbbbbb", alpha=0.7, label="f(x) / I  (the ideal pdf)")
     ax.plot(x, pa, color=COLORS["a"], lw=2, label="p_a: normal, truncated")
     ax.plot(x, pb, color=COLORS["b"], lw=2, label="p_b: Cauchy, truncated")
@@ -78,7 +85,10 @@ def figure(pr: mis1d.Problem, table: dict):
     ax.legend(loc="upper left", fontsize=9.5, frameon=False)
     ax.set_xlabel("x")
 
-    ax = fig.add_subplot(gs[0, 1])
+
+def _plot_weights(ax, pr: mis1d.Problem, x, I: float):
+    """The balance and power weights of both techniques over x, f in grey behind them."""
+    f = pr.f(x)
     wa_b, wb_b = pr.weights(x, "balance")
     wa_p, wb_p = pr.weights(x, "power")
     ax.plot(x, wa_b, color=COLORS["a"], lw=2, label="w_a balance = p_a / (p_a + p_b)")
@@ -98,7 +108,12 @@ def figure(pr: mis1d.Problem, table: dict):
     ax.legend(loc="center left", fontsize=9.5, frameon=True, framealpha=0.9)
     ax.set_xlabel("x")
 
-    ax = fig.add_subplot(gs[1, 0])
+
+def _plot_sample_values(ax, pr: mis1d.Problem, x, I: float):
+    """What one sample is worth where it lands, for every estimator; returns the legend's
+    handles and labels (the legend goes in the next panel)."""
+    f, pa, pb = pr.f(x), pr.p_a(x), pr.p_b(x)
+    wa_b, wb_b = pr.weights(x, "balance")
     q = 0.5 * (pa + pb)
     ax.plot(x, f / pa, color=COLORS["a"], lw=2, label="f / p_a  (p_a alone)")
     ax.plot(x, f / pb, color=COLORS["b"], lw=1.5, label="f / p_b  (p_b alone)")
@@ -118,9 +133,11 @@ def figure(pr: mis1d.Problem, table: dict):
                 arrowprops=dict(arrowstyle="->", color=COLORS["a"]))
     ax.set_title("what one sample is worth, as a function of where it lands", loc="left", fontsize=12)
     ax.set_xlabel("x")
-    handles, labels = ax.get_legend_handles_labels()
+    return ax.get_legend_handles_labels()
 
-    ax = fig.add_subplot(gs[1, 1])
+
+def _explain(ax, table: dict, handles, labels):
+    """The sample values' legend and what the figure claims, guaranteed or expected."""
     ax.axis("off")
     ax.legend(handles, labels, loc="upper left", fontsize=10, frameon=False,
               title="sample values (left)", title_fontsize=10, alignment="left")
@@ -142,7 +159,10 @@ def figure(pr: mis1d.Problem, table: dict):
             "    each technique is far better than the other wherever f is large.")
     ax.text(0.0, 0.5, text, fontsize=10.5, va="top", ha="left", transform=ax.transAxes)
 
-    ax = fig.add_subplot(gs[2, :])
+
+def _variance_table(ax, table: dict):
+    """Every estimator's mean, exact and empirical variance, cost and outliers."""
+    e = table["estimators"]
     ax.axis("off")
     rows = []
     for name in mis1d.ESTIMATORS:
@@ -169,7 +189,6 @@ def figure(pr: mis1d.Problem, table: dict):
             cell._loc = "left"
     ax.set_title("variance of one primary estimate Y of I (all five are unbiased)",
                  loc="left", fontsize=12)
-    return fig
 
 
 def write(out_dir, quick: bool = False, seed: int = 0) -> dict:

@@ -739,24 +739,41 @@ def technique_reasons(k: int = CAUSTIC_LENGTH) -> list[tuple[int, str, str]]:
 
 def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     """The slide: the pool, the point light, the pinhole and one L S D S E path."""
-    base = pool_scene()
-    pl = with_point_light(base)
+    pl = with_point_light(pool_scene())
     sd = compile_scene(pl)
     W, H = size
     panel_w = 600
     view = (-1.02, -0.92, 1.02, 0.97)
     canvas, tf = dr.draw_scene(pl, size=(W - panel_w, H), view=view, wedge_length=0.32)
-    C = tf.canvas
-    px = tf.px
+    _tint_water(canvas, tf, pl)
+    _draw_light_fan(canvas, tf, pl, sd)
+    _draw_caustic_band(canvas, tf, pl)
+    _draw_caustic_path(canvas, tf, data)
+    _draw_scene_notes(ImageDraw.Draw(canvas), tf, np.asarray(pl.lights[0].position, float))
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    img.paste(dr.finish(canvas, tf), (0, 0))
+    _explain_path(ImageDraw.Draw(img), data, W - panel_w + 10, panel_w)
+    return img
 
-    # the water, tinted
+
+def _overlay(canvas) -> tuple[Image.Image, ImageDraw.ImageDraw]:
+    """A transparent layer the size of the canvas, and a pen on it."""
+    layer = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
+    return layer, ImageDraw.Draw(layer)
+
+
+def _tint_water(canvas, tf, pl: Scene):
+    """The water, tinted light blue (from its surface down to the pool's bottom)."""
     water = next(sh for sh in pl.shapes if pl.materials[sh.materials[0]].type == "dielectric")
     poly = np.vstack([water.points, [[-0.6, -0.8], [0.6, -0.8]]])
-    layer = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    ImageDraw.Draw(layer).polygon([tuple(p) for p in C(poly)], fill=(120, 180, 230, 46))
+    layer, d = _overlay(canvas)
+    d.polygon([tuple(p) for p in tf.canvas(poly)], fill=(120, 180, 230, 46))
     canvas.alpha_composite(layer)
 
-    # a fan of light rays refracted by the waves: they bunch up into caustics on the bottom
+
+def _draw_light_fan(canvas, tf, pl: Scene, sd):
+    """A fan of light rays refracted by the waves: they bunch up into caustics on the bottom."""
+    C, px = tf.canvas, tf.px
     L = np.asarray(pl.lights[0].position, float)
     th = np.linspace(math.atan2(-0.13 - L[1], -0.6 - L[0]), math.atan2(-0.13 - L[1], 0.6 - L[0]), 121)
     d = np.stack([np.cos(th), np.sin(th)], axis=1)
@@ -769,16 +786,18 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     t2, s2 = cast(sd, x1, refr)
     ok &= s2 >= 0
     x2 = x1 + np.where(ok, t2, 0)[:, None] * refr
-    fan = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    fd = ImageDraw.Draw(fan)
+    fan, fd = _overlay(canvas)
     for i in np.flatnonzero(ok):
         fd.line([tuple(C(L)), tuple(C(x1[i]))], fill=dr.EMITTER_EDGE + (38,), width=round(px(1)))
         fd.line([tuple(C(x1[i])), tuple(C(x2[i]))], fill=dr.EMITTER_EDGE + (70,), width=round(px(1)))
     canvas.alpha_composite(fan)
-    # the caustic: the irradiance on the bottom, as an orange band whose opacity follows it
+
+
+def _draw_caustic_band(canvas, tf, pl: Scene):
+    """The caustic: the irradiance on the bottom, as an orange band whose opacity follows it."""
+    C, px = tf.canvas, tf.px
     edges, hist = bottom_irradiance(pl)
-    glow = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    gd = ImageDraw.Draw(glow)
+    glow, gd = _overlay(canvas)
     top = hist.max() if hist.max() > 0 else 1.0
     for i, hv in enumerate(hist):
         a_ = C((edges[i], -0.8))
@@ -786,26 +805,31 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
         gd.rectangle([a_[0], a_[1] - px(22), b_[0], a_[1] - px(2.5)],
                      fill=(255, 150, 20, int(235 * min(1.0, hv / top) ** 0.8)))
     canvas.alpha_composite(glow)
-    draw = ImageDraw.Draw(canvas)
 
-    # the path, and the other refraction paths from the light onto x_2: a caustic is
-    # where several of them meet
+
+def _draw_caustic_path(canvas, tf, data: dict):
+    """The L S D S E path, and the other refraction paths from the light onto x_2 (a
+    caustic is where several of them meet); every edge crossed out, the vertices named."""
+    C, px = tf.canvas, tf.px
     P = np.asarray(data["path"]["points"], float)
-    cand = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    cd_ = ImageDraw.Draw(cand)
+    cand, cd_ = _overlay(canvas)
     for q in np.asarray(data["path"]["x1_candidates"], float):
         cd_.line([tuple(C(P[0])), tuple(C(q)), tuple(C(P[2]))], fill=dr.LIGHT_PATH + (110,),
                  width=round(px(1.4)))
     canvas.alpha_composite(cand)
     draw = ImageDraw.Draw(canvas)
-    kinds = ["L", "S", "D", "S", "E"]
     PC = C(P)
     for i in range(4):
         color = dr.LIGHT_PATH if i < 2 else dr.CAMERA_PATH
         draw.line([tuple(PC[i]), tuple(PC[i + 1])], fill=color, width=round(px(3.2)))
-    # impossible connections: a red cross on each edge, with the technique
+    _cross_out_connections(draw, tf, PC)
+    _draw_path_vertices(draw, tf, PC)
+
+
+def _cross_out_connections(draw, tf, PC):
+    """Impossible connections: a red cross on each edge of the path, with the technique."""
+    px = tf.px
     f_badge = font(round(px(15)), bold=True)
-    f_lab = font(round(px(17)), bold=True)
     badge_at = [0.45, 0.5, 0.55, 0.62]
     for i in range(4):
         c = PC[i] + badge_at[i] * (PC[i + 1] - PC[i])
@@ -823,18 +847,29 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
         lab = c + n * px(24)
         draw.text(tuple(lab), f"s = {i + 1}", font=f_badge, fill=WARN, anchor="lm",
                   stroke_width=round(px(3)), stroke_fill=BACKGROUND)
-    # vertices
+
+
+def _draw_path_vertices(draw, tf, PC):
+    """The inner vertices (white: specular, grey: diffuse) and every vertex's name and kind."""
+    px = tf.px
+    kinds = ["L", "S", "D", "S", "E"]
     for i in (1, 2, 3):
         c = PC[i]
         r = px(6.5 if i != 2 else 5)
         fill = (255, 255, 255) if kinds[i] == "S" else dr.DIFFUSE
         draw.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=fill,
                      outline=SPECULAR if kinds[i] == "S" else INK, width=round(px(2.4)))
+    f_lab = font(round(px(17)), bold=True)
     offs = {0: (28, -4), 1: (-4, -30), 2: (-40, -24), 3: (-30, -24), 4: (30, -14)}
     for i in range(5):
         c = PC[i] + px(np.array(offs[i], float))
         draw.text(tuple(c), f"{vertex_name(i)} {kinds[i]}", font=f_lab, fill=INK, anchor="mm",
                   stroke_width=round(px(3)), stroke_fill=BACKGROUND)
+
+
+def _draw_scene_notes(draw, tf, L):
+    """Why s = 0 and t = 0 fail, beside the light and the camera; the surfaces named."""
+    C, px = tf.canvas, tf.px
     f_note = font(round(px(15)))
     note0 = C(L) + px(np.array([24, 20.0]))
     draw.text(tuple(note0), "s = 0: a camera path cannot hit a point light", font=f_note,
@@ -847,24 +882,22 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
               font=f_small, fill=MUTED, anchor="mt")
     draw.text(tuple(C((0.61, -0.135)) + px(np.array([6, 0.0]))), "water (S)", font=f_small,
               fill=SPECULAR, anchor="lm")
-    scene_img = dr.finish(canvas, tf)
 
-    img = Image.new("RGB", (W, H), BACKGROUND)
-    img.paste(scene_img, (0, 0))
-    dd = ImageDraw.Draw(img)
-    x0 = W - panel_w + 10
+
+def _explain_path(dd, data: dict, x0: int, panel_w: int):
+    """The text panel beside the diagram: why each technique fails, and what was measured."""
     y = 30
     dd.text((x0, y), "L S D S E: no technique samples it", font=font(28, bold=True), fill=INK)
     y += 50
     y = paragraph(dd, (x0, y), "A pool (diffuse bottom D, water surface S), a point light L "
-                   "and a pinhole camera E.  A technique (s, t) joins s light-path vertices to "
-                   "t camera-path vertices by one connection edge, which needs a smooth vertex "
-                   "at both ends.  On this path every edge has a specular vertex at one end, "
-                   "and neither end can be hit:", font(17), panel_w - 40, fill=(60, 60, 60))
+                  "and a pinhole camera E.  A technique (s, t) joins s light-path vertices to "
+                  "t camera-path vertices by one connection edge, which needs a smooth vertex "
+                  "at both ends.  On this path every edge has a specular vertex at one end, "
+                  "and neither end can be hit:", font(17), panel_w - 40, fill=(60, 60, 60))
     y += 4
     y = paragraph(dd, (x0, y), "Orange: the path's light half x₀ x₁ x₂; blue: its camera half "
-                   "x₂ x₃ x₄.  They meet at x₂ but nothing can join them:", font(17),
-                   panel_w - 40, fill=(60, 60, 60))
+                  "x₂ x₃ x₄.  They meet at x₂ but nothing can join them:", font(17),
+                  panel_w - 40, fill=(60, 60, 60))
     y += 12
     f_row, f_why = font(17, bold=True), font(16)
     for s, short, why in technique_reasons():
@@ -890,7 +923,6 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
            f"{len(data['path']['x1_candidates'])} refraction paths from the light that land on "
            f"x₂, focused there by the waves.  See sds_variance.png.")
     paragraph(dd, (x0, y), msg, font(16), panel_w - 40, fill=(70, 70, 70))
-    return img
 
 
 def zero_figure(data: dict, results: dict) -> Image.Image:
@@ -913,66 +945,90 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
     H = head_top + 70 + len(rows) * row_h + 150
     img = Image.new("RGB", (W, H), BACKGROUND)
     d = ImageDraw.Draw(img)
+    _zero_header(d, data, int(mask.sum()), W)
+    for ri, row in enumerate(rows):
+        y = head_top + 60 + ri * row_h
+        d.text((32, y + sh / 2), _zero_row_label(row), font=font(16), fill=INK, anchor="lm")
+    for ci, (title, bpt, key) in enumerate(cols):
+        x = 32 + label_w + ci * (cw + gap_x)
+        _zero_column(img, d, (x, head_top), title, bpt, key, rows, row_h, (cw, sh), mask)
+    _zero_footer(d, data, head_top + 60 + len(rows) * row_h + 6, W)
+    return img
+
+
+def _zero_header(d, data: dict, n_caustic: int, W: int):
+    """The zero figure's title and what its rows and columns are."""
     d.text((32, 18), "The pool's caustic (L S D S E), technique by technique: under a point "
            "light and a pinhole, all exactly zero", font=font(24, bold=True), fill=INK)
     spp_z, spp_s = data["zero"]["spp"], data["strip_spp"]
     paragraph(d, (32, 58), f"Length-4 images, one row per technique s (t = 5 − s), each on its own "
-               f"(unweighted); the last row is their MIS combination (balance heuristic), the "
-               f"first the whole BPT image (lengths 1 … 6).  Orange bars: the {mask.sum()} "
-               f"caustic pixels, where the camera sees the pool bottom through the water and every "
-               f"length-4 path is L S D S E.  Point light: the lamp's power, 2πI = Φ = "
-               f"{data['lamp_power']:.3g} W (half of it upward).  {spp_z} spp (first column), "
-               f"{spp_s} spp (others).  Each column has one exposure for its k = 4 rows (W·m⁻¹·rad⁻¹, "
-               f"sRGB), so what a technique does elsewhere shows.",
-               font(16), W - 64, fill=(70, 70, 70))
-    f_head, f_lab, f_note, f_sub = font(18, bold=True), font(16), font(13), font(13)
-    for ci, (title, bpt, key) in enumerate(cols):
-        x = 32 + label_w + ci * (cw + gap_x)
-        r4 = bpt.by_length(CAUSTIC_LENGTH)
-        white_all = float(np.percentile(bpt.image, 99)) or 1.0
-        k4 = [r4.unweighted[i] for i in range(S) if r4.can_sample[i]] + [r4.image]
-        pos = np.concatenate(k4)
-        pos = pos[pos > 0]
-        white_k4 = float(np.percentile(pos, 99)) if pos.size else 1.0
-        d.text((x, head_top), title, font=f_head, fill=INK)
-        d.text((x, head_top + 26), f"white: {white_all:.3g} (first row), {white_k4:.3g} (k = 4 rows)",
-               font=f_sub, fill=MUTED)
-        for ri, row in enumerate(rows):
-            y = head_top + 60 + ri * row_h
-            if ci == 0:
-                if row == "all":
-                    lab = "BPT image, all lengths"
-                elif row == "mis":
-                    lab = "k = 4, MIS combined"
-                else:
-                    lab = "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
-                d.text((32, y + sh / 2), lab, font=f_lab, fill=INK, anchor="lm")
-            _caustic_bar(d, x, y - 7, cw, mask)
-            if row == "all":
-                vals, able = bpt.image, True
-            elif row == "mis":
-                vals, able = r4.image, True
-            else:
-                vals, able = r4.unweighted[row], bool(r4.can_sample[row])
-            box = (x, y, x + cw, y + sh)
-            if not able:
-                why = "no point light to hit" if row == 0 and key != "lamp" else "no lens to hit"
-                hatch_box(img, box, "cannot sample: " + why, f_note)
-                d.rectangle(box, outline=(180, 180, 176))
-                continue
-            img.paste(strip_image(vals, cw, sh, white_all if row == "all" else white_k4), (x, y))
+              f"(unweighted); the last row is their MIS combination (balance heuristic), the "
+              f"first the whole BPT image (lengths 1 … 6).  Orange bars: the {n_caustic} "
+              f"caustic pixels, where the camera sees the pool bottom through the water and every "
+              f"length-4 path is L S D S E.  Point light: the lamp's power, 2πI = Φ = "
+              f"{data['lamp_power']:.3g} W (half of it upward).  {spp_z} spp (first column), "
+              f"{spp_s} spp (others).  Each column has one exposure for its k = 4 rows (W·m⁻¹·rad⁻¹, "
+              f"sRGB), so what a technique does elsewhere shows.",
+              font(16), W - 64, fill=(70, 70, 70))
+
+
+def _zero_row_label(row) -> str:
+    """The label of a row of the zero figure: "all" (the BPT image), "mis", or technique s."""
+    if row == "all":
+        return "BPT image, all lengths"
+    if row == "mis":
+        return "k = 4, MIS combined"
+    return "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
+
+
+def _zero_column(img, d, xy, title: str, bpt, key: str, rows, row_h: int, size, mask):
+    """One pool of the zero figure: its exposures, then one strip per row with the value
+    over the caustic pixels (hatched where the technique cannot sample the scene)."""
+    x, head_top = xy
+    cw, sh = size
+    S = CAUSTIC_LENGTH + 2
+    f_note = font(13)
+    r4 = bpt.by_length(CAUSTIC_LENGTH)
+    white_all = float(np.percentile(bpt.image, 99)) or 1.0
+    k4 = [r4.unweighted[i] for i in range(S) if r4.can_sample[i]] + [r4.image]
+    pos = np.concatenate(k4)
+    pos = pos[pos > 0]
+    white_k4 = float(np.percentile(pos, 99)) if pos.size else 1.0
+    d.text((x, head_top), title, font=font(18, bold=True), fill=INK)
+    d.text((x, head_top + 26), f"white: {white_all:.3g} (first row), {white_k4:.3g} (k = 4 rows)",
+           font=font(13), fill=MUTED)
+    for ri, row in enumerate(rows):
+        y = head_top + 60 + ri * row_h
+        _caustic_bar(d, x, y - 7, cw, mask)
+        if row == "all":
+            vals, able = bpt.image, True
+        elif row == "mis":
+            vals, able = r4.image, True
+        else:
+            vals, able = r4.unweighted[row], bool(r4.can_sample[row])
+        box = (x, y, x + cw, y + sh)
+        if not able:
+            why = "no point light to hit" if row == 0 and key != "lamp" else "no lens to hit"
+            hatch_box(img, box, "cannot sample: " + why, f_note)
             d.rectangle(box, outline=(180, 180, 176))
-            vm = np.asarray(vals)[mask]
-            if row == "all":
-                note = f"caustic pixels: mean {vm.mean():.3g}"
-            elif np.all(vm == 0):
-                note = "caustic pixels: exactly 0"
-            else:
-                note = f"caustic pixels: mean {vm.mean():.3g}"
-            color = WARN if (row != "all" and np.all(vm == 0)) else MUTED
-            if key == "point" and row != "all":
-                color = WARN
-            d.text((x, y + sh + 3), note, font=f_note, fill=color)
+            continue
+        img.paste(strip_image(vals, cw, sh, white_all if row == "all" else white_k4), (x, y))
+        d.rectangle(box, outline=(180, 180, 176))
+        vm = np.asarray(vals)[mask]
+        if row == "all":
+            note = f"caustic pixels: mean {vm.mean():.3g}"
+        elif np.all(vm == 0):
+            note = "caustic pixels: exactly 0"
+        else:
+            note = f"caustic pixels: mean {vm.mean():.3g}"
+        color = WARN if (row != "all" and np.all(vm == 0)) else MUTED
+        if key == "point" and row != "all":
+            color = WARN
+        d.text((x, y + sh + 3), note, font=f_note, fill=color)
+
+
+def _zero_footer(d, data: dict, y: int, W: int):
+    """Below the zero figure: the caustic pixels' legend and what the rows show."""
     longer = ""
     zl = data["zero"]["lengths"]
     ks = [k for k in sorted(zl, key=int) if int(k) > CAUSTIC_LENGTH]
@@ -982,19 +1038,18 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
                   f"value there, {vals}): L D S D S E (a wall above the water line, water, bottom, "
                   f"water) and L S D D S E (water, bottom, a wall under water) have an L–D or D–D edge to connect along — hence the dim bottom "
                   f"in the first row.  Only the caustic itself, L S D S E, is lost.")
-    y = head_top + 60 + len(rows) * row_h + 6
+    f_note = font(13)
     d.rectangle((32, y + 4, 60, y + 9), fill=CAUSTIC)
     y = paragraph(d, (70, y - 2), "caustic pixels (found by casting the camera's rays: they "
-                   "hit the water, refract to the bottom, and their reflection leaves the scene)",
-                   f_note, W - 120, fill=MUTED)
+                  "hit the water, refract to the bottom, and their reflection leaves the scene)",
+                  f_note, W - 120, fill=MUTED)
     paragraph(d, (32, y + 8), "Point light + pinhole: s = 1 … 4 each need a connection at a "
-               "smooth vertex; along L S D S E every edge touches the water (specular), so every "
-               "one of them is exactly 0 there — and so is the MIS image.  A lamp of finite size "
-               "leaves s = 0 alone (the camera path hits the lamp by chance); a lens leaves t = 0 "
-               "alone (the light path hits the lens by chance).  Outside the caustic pixels the "
-               "other techniques are at work (the ground and the walls)." + longer,
-               font(15), W - 64, fill=(60, 60, 60))
-    return img
+              "smooth vertex; along L S D S E every edge touches the water (specular), so every "
+              "one of them is exactly 0 there — and so is the MIS image.  A lamp of finite size "
+              "leaves s = 0 alone (the camera path hits the lamp by chance); a lens leaves t = 0 "
+              "alone (the light path hits the lens by chance).  Outside the caustic pixels the "
+              "other techniques are at work (the ground and the walls)." + longer,
+              font(15), W - 64, fill=(60, 60, 60))
 
 
 def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image:
@@ -1002,6 +1057,20 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
     W, H = size
     plot_h = 600
     H = plot_h + 370
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    img.paste(_variance_plots(data, W, plot_h), (0, 0))
+    d = ImageDraw.Draw(img)
+    P = data["pixels"]
+    mask = np.zeros(P, bool)
+    mask[data["caustic_pixels"]] = True
+    y0 = plot_h + 10
+    _remaining_technique_strips(img, d, data, results, mask, y0, W)
+    _variance_caption(d, data, mask, y0 + 66 + 3 * 62 + 6, W)
+    return img
+
+
+def _variance_plots(data: dict, W: int, plot_h: int) -> Image.Image:
+    """The two log-log plots: relative variance against ℓ (light) and against a (lens)."""
     fig = mpl_figure((W, plot_h))
     axes = fig.subplots(1, 2)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.12, wspace=0.22)
@@ -1010,54 +1079,56 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
              "s = 0 alone (camera path hits the light)", "s = 1 … 4: exactly 0 (connections at S)\nt = 0: no lens"),
             (axes[1], "lens_sweep", "lens_slope", "lens aperture a (point light)",
              "t = 0 alone (light path hits the lens)\nper light sub-path", "s = 1 … 4: exactly 0 (connections at S)\ns = 0: point light")):
-        sw = data[key]
-        x = np.asarray(sw["sizes"])
-        y = np.asarray(sw["relvar_mean"])
-        e = np.asarray(sw["relvar_se"])
-        ax.errorbar(x, y, yerr=2 * np.nan_to_num(e), fmt="o", ms=7, color="#2266c4", capsize=3,
-                    label=tech, zorder=3)
-        fit = data[slope_key]
-        xx = np.geomspace(x.min(), x.max(), 50)
-        sym = "ℓ" if key == "light_sweep" else "a"
-        ax.plot(xx, np.exp(fit["intercept"]) * xx ** fit["slope"], "-", color="#2266c4", lw=1.2,
-                alpha=0.7, label=f"least-squares fit: ∝ {sym} to the power "
-                                 f"{_num(fit['slope'])} ± {fit['slope_se']:.2f}")
-        yi = np.asarray(sw["check_image_relvar"])
-        ax.plot(x, yi, "s", mfc="none", ms=9, mew=1.6, color="#c44e22",
-                label="BPT, all techniques, MIS image\nper pixel sample")
-        if key == "lens_sweep":
-            ax.plot(xx, np.exp(data["lens_slope_image"]["intercept"]) * xx ** fit["slope"], ":",
-                    color="#c44e22", lw=1.0, alpha=0.7)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xticks(x)
-        ax.set_xticklabels([f"{v:.2g}" for v in x], fontsize=9)
-        ax.minorticks_off()
-        ax.invert_xaxis()
-        ax.set_xlabel(xl + "  →  smaller", fontsize=12)
-        ax.set_ylabel("relative variance per sample, caustic pixels", fontsize=11)
-        ax.grid(True, which="both", alpha=0.25)
-        h, lab = ax.get_legend_handles_labels()
-        order = [lab.index(tech), lab.index(next(l for l in lab if l.startswith("least"))),
-                 lab.index(next(l for l in lab if l.startswith("BPT")))]
-        ax.legend([h[i] for i in order], [lab[i] for i in order], fontsize=10, loc="upper left",
-                  frameon=False)
-        ax.text(0.98, 0.04, other, transform=ax.transAxes, ha="right", va="bottom", fontsize=10,
-                color="#7a2020")
-        ax.set_facecolor((1, 1, 1))
+        _plot_sweep(ax, data, key, slope_key, xl, tech, other)
     axes[0].set_title("segment light of length ℓ, pinhole camera", fontsize=13)
     axes[1].set_title("thin lens of aperture a (focused on the bottom), point light", fontsize=13)
     fig.suptitle("Only one technique is left for L S D S E, and it degrades as the light "
                  "(or the lens) shrinks", fontsize=16, fontweight="bold")
-    plot = mpl_image(fig)
+    return mpl_image(fig)
 
-    img = Image.new("RGB", (W, H), BACKGROUND)
-    img.paste(plot, (0, 0))
-    d = ImageDraw.Draw(img)
+
+def _plot_sweep(ax, data: dict, key: str, slope_key: str, xl: str, tech: str, other: str):
+    """One size sweep: the remaining technique's relative variance, its fit, and BPT's."""
+    sw = data[key]
+    x = np.asarray(sw["sizes"])
+    y = np.asarray(sw["relvar_mean"])
+    e = np.asarray(sw["relvar_se"])
+    ax.errorbar(x, y, yerr=2 * np.nan_to_num(e), fmt="o", ms=7, color="#2266c4", capsize=3,
+                label=tech, zorder=3)
+    fit = data[slope_key]
+    xx = np.geomspace(x.min(), x.max(), 50)
+    sym = "ℓ" if key == "light_sweep" else "a"
+    ax.plot(xx, np.exp(fit["intercept"]) * xx ** fit["slope"], "-", color="#2266c4", lw=1.2,
+            alpha=0.7, label=f"least-squares fit: ∝ {sym} to the power "
+                             f"{_num(fit['slope'])} ± {fit['slope_se']:.2f}")
+    yi = np.asarray(sw["check_image_relvar"])
+    ax.plot(x, yi, "s", mfc="none", ms=9, mew=1.6, color="#c44e22",
+            label="BPT, all techniques, MIS image\nper pixel sample")
+    if key == "lens_sweep":
+        ax.plot(xx, np.exp(data["lens_slope_image"]["intercept"]) * xx ** fit["slope"], ":",
+                color="#c44e22", lw=1.0, alpha=0.7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(x)
+    ax.set_xticklabels([f"{v:.2g}" for v in x], fontsize=9)
+    ax.minorticks_off()
+    ax.invert_xaxis()
+    ax.set_xlabel(xl + "  →  smaller", fontsize=12)
+    ax.set_ylabel("relative variance per sample, caustic pixels", fontsize=11)
+    ax.grid(True, which="both", alpha=0.25)
+    h, lab = ax.get_legend_handles_labels()
+    order = [lab.index(tech), lab.index(next(l for l in lab if l.startswith("least"))),
+             lab.index(next(l for l in lab if l.startswith("BPT")))]
+    ax.legend([h[i] for i in order], [lab[i] for i in order], fontsize=10, loc="upper left",
+              frameon=False)
+    ax.text(0.98, 0.04, other, transform=ax.transAxes, ha="right", va="bottom", fontsize=10,
+            color="#7a2020")
+    ax.set_facecolor((1, 1, 1))
+
+
+def _remaining_technique_strips(img, d, data: dict, results: dict, mask, y0: int, W: int):
+    """The remaining technique's length-4 image at three light lengths and three apertures."""
     P = data["pixels"]
-    mask = np.zeros(P, bool)
-    mask[data["caustic_pixels"]] = True
-    y0 = plot_h + 10
     n = data["strip_spp"]
     d.text((32, y0), f"The remaining technique's length-4 image at {n} spp (lower strips: "
            "smaller light / lens, same power, same number of samples)", font=font(17, bold=True), fill=INK)
@@ -1079,7 +1150,11 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
             d.rectangle((xs, y, xs + cw, y + 30), outline=(180, 180, 176))
             v = relative_variance(r, mask)["technique"][left]
             d.text((xs, y + 33), f"relative variance {v:.3g}", font=font(13), fill=MUTED)
-    y = y0 + 66 + 3 * 62 + 6
+
+
+def _variance_caption(d, data: dict, mask, y: int, W: int):
+    """What the variance figure measured, and what it shows."""
+    P = data["pixels"]
     ls = data["light_slope"]
     ln = data["lens_slope"]
     m_l = np.nanmean(np.asarray(data["light_sweep"]["mean"], float), axis=1)
@@ -1096,7 +1171,6 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
            f"per pixel sample, which is P = {P} light sub-paths): MIS cannot help when there is "
            f"only one technique to choose.")
     paragraph(d, (32, y), txt, font(15), W - 64, fill=(60, 60, 60))
-    return img
 
 
 def write(out_dir, quick: bool = False, seed: int = 0) -> dict:

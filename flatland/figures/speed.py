@@ -598,71 +598,78 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
     paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
     strip_w = 3 * 128
     for bi, name in enumerate(names):
-        sc = data["scenes"][name]
-        eq = sc["equal_time"]
-        im = images[name]
-        y0 = head + bi * block_h
-        P = len(im["reference"])
-        sw = (strip_w // P) * P if P <= strip_w else P
-        white = float(np.percentile(im["reference"], 99)) or 1.0
-        d.text((32, y0), sc["title"], font=font(20, bold=True), fill=INK)
-        rows = [("reference", im["reference"], f"{sc['reference']['spp']} spp BPT"),
-                (f"BPT, {eq['bpt_spp']} spp", im["bpt"],
-                 f"{1000 * eq['bpt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['bpt']:.1f} % "
-                 f"(over {EQ_SEEDS} seeds: {100 * eq['bpt_rmse']:.1f} %)"),
-                (f"PT, {eq['pt_spp']} spp", im["pt"],
-                 f"{1000 * eq['pt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['pt']:.1f} % "
-                 f"(over {EQ_SEEDS} seeds: {100 * eq['pt_rmse']:.1f} %)")]
-        for ri, (lab, vals, note) in enumerate(rows):
-            y = y0 + 36 + ri * 58
-            d.text((32, y + 15), lab, font=font(16), fill=INK, anchor="lm")
-            img.paste(strip_image(vals, sw, 30, white), (170, y))
-            d.rectangle((170, y, 170 + sw, y + 30), outline=(180, 180, 176))
-            d.text((170, y + 33), note, font=font(13), fill=MUTED)
-        winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
-        ratio = max(eq["bpt_rmse"], eq["pt_rmse"]) / min(eq["bpt_rmse"], eq["pt_rmse"])
-        if ratio < 1.25:
-            msg = f"a draw: RMSEs within {100 * (ratio - 1):.0f} % of each other"
-            color = INK
-        else:
-            msg = (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
-                   f"less time to the same error")
-            color = GOOD if winner == "BPT" else WARN
-        yt = paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
-                        fill=color)
-        paragraph(d, (32, yt + 2),
-                   f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT time / BPT time = {eq['time_ratio']:.2f} "
-                   f"(CPU time: {eq['cpu_seconds']['ratio']:.2f});  "
-                   f"BPT with the power heuristic, {eq['bpt_spp']} spp: RMSE "
-                   f"{100 * eq['bpt_power_rmse']:.1f} %", font(13), 170 + sw - 32, fill=MUTED)
-        # the 1D plot
-        pw, ph = W - (170 + sw + 60), block_h - 20
-        fig = mpl_figure((pw, ph))
-        ax = fig.subplots()
-        fig.subplots_adjust(left=0.08, right=0.99, top=0.93, bottom=0.16)
-        j = np.arange(P)
-        ax.step(j, im["bpt"], where="mid", color="#1f3f9f", lw=1.0, label=f"BPT {eq['bpt_spp']} spp")
-        ax.step(j, im["pt"], where="mid", color="#e07010", lw=1.0, label=f"PT {eq['pt_spp']} spp")
-        ax.step(j, im["reference"], where="mid", color="#111111", lw=1.8, label="reference")
-        top = float(np.percentile(np.concatenate([im["bpt"], im["pt"], im["reference"]]), 99.5))
-        ax.set_ylim(0, 1.15 * max(top, float(im["reference"].max())))
-        ax.set_xlim(-0.5, P - 0.5)
-        ax.set_xlabel("pixel", fontsize=10)
-        ax.set_ylabel("W·m⁻¹·rad⁻¹", fontsize=10)
-        ax.grid(True, alpha=0.25)
-        ax.set_facecolor((1, 1, 1))
-        ax.legend(fontsize=9, loc="upper right", frameon=False, ncol=3)
-        img.paste(mpl_image(fig), (170 + sw + 40, y0 + 4))
+        _equal_time_block(img, d, data["scenes"][name], images[name], head + bi * block_h, W,
+                          strip_w, block_h)
     paragraph(d, (32, head + len(names) * block_h + 4),
-               "BPT's extra techniques pay where light arrives indirectly (the box lit from its "
-               "ceiling, like Veach's scene): a light path to the ceiling, connected to the camera "
-               "path's first vertex (s = 2), does directly what path tracing must find by a random "
-               "bounce (next-event estimation from the floor meets the lamp's unlit side).  Where "
-               "next-event estimation "
-               "already finds the light (the box as shipped), they cost time and the balance "
-               "heuristic mixes in their noise.  On the pool's caustic neither helps: only s = 0 "
-               "samples it, in both.", font(15), W - 64, fill=(60, 60, 60))
+              "BPT's extra techniques pay where light arrives indirectly (the box lit from its "
+              "ceiling, like Veach's scene): a light path to the ceiling, connected to the camera "
+              "path's first vertex (s = 2), does directly what path tracing must find by a random "
+              "bounce (next-event estimation from the floor meets the lamp's unlit side).  Where "
+              "next-event estimation "
+              "already finds the light (the box as shipped), they cost time and the balance "
+              "heuristic mixes in their noise.  On the pool's caustic neither helps: only s = 0 "
+              "samples it, in both.", font(15), W - 64, fill=(60, 60, 60))
     return img
+
+
+def _equal_time_block(img, d, sc: dict, im: dict, y0: int, W: int, strip_w: int, block_h: int):
+    """One scene of the equal-time figure: strips, the verdict, and the 1D plot."""
+    eq = sc["equal_time"]
+    P = len(im["reference"])
+    sw = (strip_w // P) * P if P <= strip_w else P
+    white = float(np.percentile(im["reference"], 99)) or 1.0
+    d.text((32, y0), sc["title"], font=font(20, bold=True), fill=INK)
+    rows = [("reference", im["reference"], f"{sc['reference']['spp']} spp BPT"),
+            (f"BPT, {eq['bpt_spp']} spp", im["bpt"],
+             f"{1000 * eq['bpt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['bpt']:.1f} % "
+             f"(over {EQ_SEEDS} seeds: {100 * eq['bpt_rmse']:.1f} %)"),
+            (f"PT, {eq['pt_spp']} spp", im["pt"],
+             f"{1000 * eq['pt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['pt']:.1f} % "
+             f"(over {EQ_SEEDS} seeds: {100 * eq['pt_rmse']:.1f} %)")]
+    for ri, (lab, vals, note) in enumerate(rows):
+        y = y0 + 36 + ri * 58
+        d.text((32, y + 15), lab, font=font(16), fill=INK, anchor="lm")
+        img.paste(strip_image(vals, sw, 30, white), (170, y))
+        d.rectangle((170, y, 170 + sw, y + 30), outline=(180, 180, 176))
+        d.text((170, y + 33), note, font=font(13), fill=MUTED)
+    winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
+    ratio = max(eq["bpt_rmse"], eq["pt_rmse"]) / min(eq["bpt_rmse"], eq["pt_rmse"])
+    if ratio < 1.25:
+        msg = f"a draw: RMSEs within {100 * (ratio - 1):.0f} % of each other"
+        color = INK
+    else:
+        msg = (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
+               f"less time to the same error")
+        color = GOOD if winner == "BPT" else WARN
+    yt = paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
+                   fill=color)
+    paragraph(d, (32, yt + 2),
+              f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT time / BPT time = {eq['time_ratio']:.2f} "
+              f"(CPU time: {eq['cpu_seconds']['ratio']:.2f});  "
+              f"BPT with the power heuristic, {eq['bpt_spp']} spp: RMSE "
+              f"{100 * eq['bpt_power_rmse']:.1f} %", font(13), 170 + sw - 32, fill=MUTED)
+    img.paste(_equal_time_plot(im, eq, (W - (170 + sw + 60), block_h - 20)), (170 + sw + 40, y0 + 4))
+
+
+def _equal_time_plot(im: dict, eq: dict, size) -> Image.Image:
+    """The same pixels as numbers: BPT, PT and the reference over the image."""
+    P = len(im["reference"])
+    fig = mpl_figure(size)
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.08, right=0.99, top=0.93, bottom=0.16)
+    j = np.arange(P)
+    ax.step(j, im["bpt"], where="mid", color="#1f3f9f", lw=1.0, label=f"BPT {eq['bpt_spp']} spp")
+    ax.step(j, im["pt"], where="mid", color="#e07010", lw=1.0, label=f"PT {eq['pt_spp']} spp")
+    ax.step(j, im["reference"], where="mid", color="#111111", lw=1.8, label="reference")
+    top = float(np.percentile(np.concatenate([im["bpt"], im["pt"], im["reference"]]), 99.5))
+    ax.set_ylim(0, 1.15 * max(top, float(im["reference"].max())))
+    ax.set_xlim(-0.5, P - 0.5)
+    ax.set_xlabel("pixel", fontsize=10)
+    ax.set_ylabel("W·m⁻¹·rad⁻¹", fontsize=10)
+    ax.grid(True, alpha=0.25)
+    ax.set_facecolor((1, 1, 1))
+    ax.legend(fontsize=9, loc="upper right", frameon=False, ncol=3)
+    return mpl_image(fig)
 
 
 def _table_rows(data):
@@ -708,13 +715,13 @@ def table_figure(data: dict) -> Image.Image:
     d = ImageDraw.Draw(img)
     d.text((32, 16), "Time to reach 1 % relative RMSE (extrapolated)", font=font(26, bold=True), fill=INK)
     paragraph(d, (32, 56), "Extrapolated from the fit RMSE = c/√t to the measured points at ≥ "
-               f"{FIT_MIN_SPP} spp (the dotted lines of speed_convergence_*.png): t₁ % = (c / 0.01)², "
-               "and likewise in samples per pixel.  "
-               "Wall-clock seconds of one render at "
-               f"{data['timing_threads']} thread, warm kernels, {MAX_LENGTH}-bounce images of "
-               f"{data['scenes'][names[0]]['pixels']} pixels.  Bold: the fastest of its group.  "
-               "“never”: the error stops falling (the method cannot sample part of the image).  "
-               "“—”: cannot sample any path of that length here.", font(15), W - 64, fill=(70, 70, 70))
+              f"{FIT_MIN_SPP} spp (the dotted lines of speed_convergence_*.png): t₁ % = (c / 0.01)², "
+              "and likewise in samples per pixel.  "
+              "Wall-clock seconds of one render at "
+              f"{data['timing_threads']} thread, warm kernels, {MAX_LENGTH}-bounce images of "
+              f"{data['scenes'][names[0]]['pixels']} pixels.  Bold: the fastest of its group.  "
+              "“never”: the error stops falling (the method cannot sample part of the image).  "
+              "“—”: cannot sample any path of that length here.", font(15), W - 64, fill=(70, 70, 70))
     y = 150
     for ci, n in enumerate(names):
         x = 32 + label_w + ci * col_w
@@ -754,7 +761,7 @@ def table_figure(data: dict) -> Image.Image:
     lines = [f"{t}: BPT {e['bpt_spp']} spp ≡ PT {e['pt_spp']} spp in time "
              f"(RMSE {100 * e['bpt_rmse']:.1f} % vs {100 * e['pt_rmse']:.1f} %)" for t, e in eqs]
     y = paragraph(d, (32, y), "Equal time (speed_equal_time.png):  " + ";  ".join(lines) + ".",
-                   font(15), W - 64, fill=(60, 60, 60))
+                  font(15), W - 64, fill=(60, 60, 60))
     return img
 
 

@@ -29,6 +29,7 @@ check the data rather than pixels.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -261,16 +262,31 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
     Each path entry is :func:`path_numbers` plus ``r``, the connection length.
     Either may be None if the scene has no such path.
     """
-    from ..kernels.diagnostics import sample_technique_paths
     from ..integrators.bpt import heuristic_code
 
     heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
-    k, s2 = MIS_LENGTH, MIS_TECHNIQUE
     lo, hi = scene.bounds()
     diag = float(np.hypot(*(hi - lo)))
+    sampled = _sampled_connections(sd, seed, heuristic, beta)
+    long = _long_connection(sd, sampled, diag, heuristic, beta)
+    target = 0.01 * diag
+    corner = _best_corner(sd, diag, target)
+    short, sweep = None, None
+    if corner is not None:
+        short, sweep = _corner_sweep(sd, *corner, diag, target, sweep_points, heuristic, beta)
+    elif sampled:
+        short = _shortest_connection(sd, sampled, long, heuristic, beta)
+    return dict(long=long, short=short, sweep=sweep, s=MIS_TECHNIQUE, k=MIS_LENGTH, mis=mis,
+                beta=float(beta))
 
-    # the long edge: sampled
+
+def _sampled_connections(sd, seed: int, heuristic: int, beta: float) -> list:
+    """[(r, pos, seg, light)]: paths of length MIS_LENGTH that the connection technique
+    MIS_TECHNIQUE sampled through every other pixel, r the length of their connection."""
+    from ..kernels.diagnostics import sample_technique_paths
+
+    k, s2 = MIS_LENGTH, MIS_TECHNIQUE
     sampled = []
     P = sd.cam_pixels
     for px in (range(1, P, 2) if P > 2 else range(P)):
@@ -279,6 +295,12 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
         for i in np.nonzero(val[:, s2])[0]:
             r = float(np.hypot(*(pos[i, s2, s2] - pos[i, s2, s2 - 1])))
             sampled.append((r, pos[i, s2], seg[i, s2], light[i, s2]))
+    return sampled
+
+
+def _long_connection(sd, sampled, diag: float, heuristic: int, beta: float) -> dict | None:
+    """The high-weight example: a long sampled connection (see :func:`mis_weights_data`)."""
+    s2 = MIS_TECHNIQUE
     long = None
     corners = np.vstack([sd.seg_a, sd.seg_b])
     if sampled:
@@ -293,9 +315,13 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
             score = c["weights"][s2] * min(1.0, readability(c["pos"], corners) / (0.05 * diag))
             if c["f"] > floor and score > best:
                 best, long = score, c
+    return long
 
-    # the short edge: constructed in a corner
-    target = 0.01 * diag
+
+def _best_corner(sd, diag: float, target: float):
+    """(args, extent): the corner path whose run of valid distances d from the corner is
+    longest, args = (corner point, a, u_a, b, u_b, light, x_0) for :func:`_corner_path`;
+    None if no corner gives a path that carries light both at 10⁻⁴ diag and at ``target``."""
     d_grid = np.geomspace(1e-4 * diag, 0.5 * diag, 160)       # small to large
 
     def valid(Pc, a, ua, b, ub, light, x0, d):
@@ -318,33 +344,41 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
                 extent = float(d_grid[n - 1])
                 if extent > best_extent * 1.0001:
                     best_extent, best_corner = extent, args
-    short, sweep = None, None
-    if best_corner is not None:
-        Pc, a, ua, b, ub, light, x0 = best_corner
-        cos_ab = float(ua @ ub)
-        chord = math.sqrt(max(2 - 2 * cos_ab, 1e-12))          # ‖x_1 − x_2‖ = d · chord
-        ds = np.geomspace(best_extent, 1e-4 * diag, sweep_points)
-        rows = []
-        for d in ds:
-            pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
-            nums = path_numbers(sd, pos, seg, light, heuristic, beta)
-            rows.append((d * chord, nums["weights"][s2], nums["unweighted"][s2],
-                         nums["weighted"][s2]))
-        rows = np.array(rows)
-        sweep = dict(r=rows[:, 0], weight=rows[:, 1], unweighted=rows[:, 2], weighted=rows[:, 3],
-                     corner=Pc)
-        d = min(target / chord, best_extent)
+    return None if best_corner is None else (best_corner, best_extent)
+
+
+def _corner_sweep(sd, corner, extent: float, diag: float, target: float, sweep_points: int,
+                  heuristic: int, beta: float):
+    """(short, sweep): the corner path with ‖x_1 − x_2‖ ≈ ``target``, and the corner path's
+    numbers as d shrinks from ``extent`` to 10⁻⁴ diag (see :func:`mis_weights_data`)."""
+    s2 = MIS_TECHNIQUE
+    Pc, a, ua, b, ub, light, x0 = corner
+    cos_ab = float(ua @ ub)
+    chord = math.sqrt(max(2 - 2 * cos_ab, 1e-12))          # ‖x_1 − x_2‖ = d · chord
+    ds = np.geomspace(extent, 1e-4 * diag, sweep_points)
+    rows = []
+    for d in ds:
         pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
-        short = dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=d * chord, corner=Pc)
-    elif sampled:
-        # no lit corner in view: the shortest connection that was sampled (and carries light)
-        floor = 1e-6 * long["f"] if long is not None else 0.0
-        for r, pos, seg, light in sorted(sampled, key=lambda row: row[0]):
-            nums = path_numbers(sd, pos, seg, light, heuristic, beta)
-            if nums["f"] > floor:
-                short = dict(nums, r=r, corner=None)
-                break
-    return dict(long=long, short=short, sweep=sweep, s=s2, k=k, mis=mis, beta=float(beta))
+        nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+        rows.append((d * chord, nums["weights"][s2], nums["unweighted"][s2],
+                     nums["weighted"][s2]))
+    rows = np.array(rows)
+    sweep = dict(r=rows[:, 0], weight=rows[:, 1], unweighted=rows[:, 2], weighted=rows[:, 3],
+                 corner=Pc)
+    d = min(target / chord, extent)
+    pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
+    short = dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=d * chord, corner=Pc)
+    return short, sweep
+
+
+def _shortest_connection(sd, sampled, long, heuristic: int, beta: float) -> dict | None:
+    """No lit corner in view: the shortest connection that was sampled (and carries light)."""
+    floor = 1e-6 * long["f"] if long is not None else 0.0
+    for r, pos, seg, light in sorted(sampled, key=lambda row: row[0]):
+        nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+        if nums["f"] > floor:
+            return dict(nums, r=r, corner=None)
+    return None
 
 
 def _on(sd, i, p):
@@ -440,6 +474,27 @@ def _title(draw, W, title, subtitle_lines, y=18, width=None):
 # (a) the table of techniques
 # =====================================================================================
 
+@dataclass(frozen=True)
+class _TableLayout:
+    """Where the technique table's parts go (figure pixels)."""
+
+    S: int              # columns: techniques s = 0 … K+1
+    cell_w: int
+    gap: int
+    sep: int            # the gap before the combined column
+    x_cells: int        # left edge of column s = 0
+    x_comb: int         # left edge of the combined column
+    strip_h: int
+    weight_h: int
+    head_h: int
+    row_h: int
+    y_head: int         # the column heads
+    y_rows: int         # the first row
+
+    def x(self, s: int) -> int:
+        return self.x_cells + s * (self.cell_w + self.gap)
+
+
 def technique_table(bpt, scene: Scene, white: float | None = None,
                     width: int = 1900) -> Image.Image:
     """Veach's layout: rows k, columns s; unweighted strip over weight strip per cell."""
@@ -461,8 +516,7 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     x_cells = 32 + label_w
     x_comb = x_cells + S * (cell_w + gap) + sep - gap
     W = x_comb + cell_w + 32
-    f_head, f_small, f_label, f_tiny = font(20, bold=True), font(15), font(22, bold=True), font(14)
-    f_sub, f_leg = font(17), font(16)
+    f_sub = font(17)
     r0 = rows[0]
     sub = (f"Each cell is one technique (s light-sub-path vertices, t = k + 1 − s camera-sub-path "
            f"vertices) rendering the length-k light on its own: its unweighted image (upper strip) "
@@ -473,65 +527,89 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     y_head = 18 + 46 + len(wrap_text(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
     y_rows = y_head + 36
     H = y_rows + len(rows) * row_h + (head_h + strip_h + 30) + 96
+    lay = _TableLayout(S=S, cell_w=cell_w, gap=gap, sep=sep, x_cells=x_cells, x_comb=x_comb,
+                       strip_h=strip_h, weight_h=weight_h, head_h=head_h, row_h=row_h,
+                       y_head=y_head, y_rows=y_rows)
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
     _title(draw, W, f"Bidirectional techniques, path lengths k = {kmin} … {K}: {scene.name}", [sub])
+    _table_heads(draw, lay, len(rows))
+    for ri, r in enumerate(rows):
+        _table_row(img, draw, lay, lay.y_rows + ri * row_h, r, scene, white)
+    ys = _table_total(img, draw, lay, lay.y_rows + len(rows) * row_h, bpt, white, kmin, K)
+    _table_legend(img, draw, ys + strip_h + 34, white, P, r0)
+    return img
 
-    for s in range(S):
-        x = x_cells + s * (cell_w + gap)
-        draw.text((x + cell_w / 2, y_head), f"s = {s}", font=f_head, fill=INK, anchor="mt")
-    draw.text((x_comb + cell_w / 2, y_head), "combined (MIS)", font=f_head, fill=INK, anchor="mt")
-    xsep = x_comb - sep / 2
-    draw.line([(xsep, y_head), (xsep, y_rows + len(rows) * row_h + head_h + strip_h)],
+
+def _table_heads(draw, lay: _TableLayout, n_rows: int):
+    """The column heads s = 0 … K+1 and "combined", and the line before the combined column."""
+    f_head = font(20, bold=True)
+    for s in range(lay.S):
+        draw.text((lay.x(s) + lay.cell_w / 2, lay.y_head), f"s = {s}", font=f_head, fill=INK,
+                  anchor="mt")
+    draw.text((lay.x_comb + lay.cell_w / 2, lay.y_head), "combined (MIS)", font=f_head, fill=INK,
+              anchor="mt")
+    xsep = lay.x_comb - lay.sep / 2
+    draw.line([(xsep, lay.y_head), (xsep, lay.y_rows + n_rows * lay.row_h + lay.head_h + lay.strip_h)],
               fill=(205, 205, 200), width=1)
 
-    for ri, r in enumerate(rows):
-        k = r.length
-        y = y_rows + ri * row_h
-        ys = y + head_h
-        yw = ys + strip_h + 4
-        draw.text((32, ys + strip_h / 2 - 2), f"k = {k}", font=f_label, fill=INK, anchor="lm")
-        draw.text((32, ys + strip_h / 2 + 24), f"{k + 2} techniques", font=f_tiny, fill=MUTED,
-                  anchor="lm")
-        total = float(r.image.sum())
-        weights = r.weights
-        for i, s in enumerate(r.s):
-            x = x_cells + int(s) * (cell_w + gap)
-            draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
-                                       cell_w), font=f_small, fill=INK)
-            if not r.can_sample[i]:
-                hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
-                draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
-                _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
-                           f_tiny, cell_w, fill=MUTED, spacing=1.15)
-                continue
-            img.paste(strip_image(r.unweighted[i], cell_w, strip_h, white), (x, ys))
-            img.paste(weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
-            draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
-            draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
-            if total > 0:
-                note = f"carries {100 * float(r.weighted[i].sum()) / total:.0f} % of the row"
-            else:
-                note = "no light of this length"
-            draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
-        draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
-        img.paste(strip_image(r.image, cell_w, strip_h, white), (x_comb, ys))
-        draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
-        note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
-                if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
-        _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
 
-    # the sum over lengths: the image BPT renders
-    y = y_rows + len(rows) * row_h
-    ys = y + head_h
-    draw.text((xsep - sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
-              font=f_label, fill=INK, anchor="rm")
-    draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=f_small, fill=INK)
+def _table_row(img, draw, lay: _TableLayout, y: int, r, scene: Scene, white: float):
+    """Row k: every technique's unweighted strip over its weight strip, then the combined one."""
+    f_small, f_label, f_tiny = font(15), font(22, bold=True), font(14)
+    k = r.length
+    ys = y + lay.head_h
+    yw = ys + lay.strip_h + 4
+    cell_w, strip_h, weight_h = lay.cell_w, lay.strip_h, lay.weight_h
+    draw.text((32, ys + strip_h / 2 - 2), f"k = {k}", font=f_label, fill=INK, anchor="lm")
+    draw.text((32, ys + strip_h / 2 + 24), f"{k + 2} techniques", font=f_tiny, fill=MUTED,
+              anchor="lm")
+    total = float(r.image.sum())
+    weights = r.weights
+    for i, s in enumerate(r.s):
+        x = lay.x(int(s))
+        draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
+                                   cell_w), font=f_small, fill=INK)
+        if not r.can_sample[i]:
+            hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
+            draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+            _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
+                       f_tiny, cell_w, fill=MUTED, spacing=1.15)
+            continue
+        img.paste(strip_image(r.unweighted[i], cell_w, strip_h, white), (x, ys))
+        img.paste(weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
+        draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
+        draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+        if total > 0:
+            note = f"carries {100 * float(r.weighted[i].sum()) / total:.0f} % of the row"
+        else:
+            note = "no light of this length"
+        draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
+    x_comb = lay.x_comb
+    draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
+    img.paste(strip_image(r.image, cell_w, strip_h, white), (x_comb, ys))
+    draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
+    note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
+            if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
+    _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
+
+
+def _table_total(img, draw, lay: _TableLayout, y: int, bpt, white: float, kmin: int, K: int) -> int:
+    """The sum over lengths, the image BPT renders, under the combined column; returns its top."""
+    ys = y + lay.head_h
+    x_comb, cell_w, strip_h = lay.x_comb, lay.cell_w, lay.strip_h
+    xsep = x_comb - lay.sep / 2
+    draw.text((xsep - lay.sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
+              font=font(22, bold=True), fill=INK, anchor="rm")
+    draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=font(15), fill=INK)
     img.paste(strip_image(bpt.image, cell_w, strip_h, white), (x_comb, ys))
     draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
+    return ys
 
-    # legend
-    yl = ys + strip_h + 34
+
+def _table_legend(img, draw, yl: int, white: float, P: int, r0):
+    """The exposure, the weight scale and the two kinds of empty cell."""
+    f_leg = font(16)
     grey = (70, 70, 70)
     draw.text((32, yl), f"Upper strips: radiance, one exposure for the whole table (white = "
               f"{white:.3g} W·m⁻¹·rad⁻¹, sRGB); one column per camera pixel ({P} pixels).  "
@@ -555,7 +633,6 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
         draw.rectangle((xb, yl, xb + 40, yl + 20), outline=(180, 180, 176))
         draw.text((xb + 50, yl + 10), text, font=f_leg, fill=grey, anchor="lm")
         xb += 50 + f_leg.getlength(text) + 36
-    return img
 
 
 def _fit(text, f, width):
@@ -771,7 +848,7 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
                   font=f_n, fill=(70, 70, 70))
         if nums is None:
             hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
-                       font(18))
+                      font(18))
             continue
         canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
         dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
@@ -801,7 +878,7 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
               if data["sweep"] is not None else "", font=f_n, fill=(70, 70, 70))
     if data["sweep"] is None:
         hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph),
-                   "no lit corner in view of the camera", font(18))
+                  "no lit corner in view of the camera", font(18))
     else:
         plot = _sweep_plot(data, (sweep_w, ph + 10 + bar_h))
         img.paste(plot, (x, y + 64))

@@ -138,10 +138,10 @@ def compute(scene, quick: bool, seed: int) -> dict:
 
 
 def main_figure(scene, res):
+    """``veach_mis.png``: the four estimators as strips, plate by plate as curves, their
+    per-pixel relative errors, and the per-pixel weight of BSDF sampling."""
     d = res["data"]
     P = d["pixels"]
-    sb, sp = res["show"]["balance"], res["show"]["power"]
-    hb, hp = res["hi"]["balance"], res["hi"]["power"]
     ref = res["ref"]
     runs = surface_runs(scene, _names(scene))
     plate_runs = [(a, b, name) for a, b, name, _ in runs if name.startswith("plate")]
@@ -156,7 +156,24 @@ def main_figure(scene, res):
     fig.text(0.01, 0.958, f"Images: {d['spp_shown']} spp each.  Errors and weights: from {d['spp_weights']} spp.  "
              "MIS is over these two techniques only (render_techniques(..., techniques=lambda k, s: s <= 1)).",
              fontsize=11.5, color="#444")
-    top = outer[0].subgridspec(1, 2, width_ratios=[1, 5.2], wspace=0.02)
+    _strips_panel(fig, outer[0], scene, res, runs)
+    _plate_curves(fig, outer[1], res, plate_runs)
+    plate_px = np.zeros(P, bool)
+    for a, b, _ in plate_runs:
+        plate_px[a:b + 1] = ref[a:b + 1] > 0.01 * ref[a:b + 1].max()
+    ax2 = fig.add_subplot(outer[2])
+    _relative_errors(ax2, res, runs, plate_px)
+    _bsdf_weights(fig.add_subplot(outer[3], sharex=ax2), res, runs, plate_px)
+    return fig
+
+
+def _strips_panel(fig, cell, scene, res, runs):
+    """The scene diagram beside the strips of the four estimators and the reference."""
+    d = res["data"]
+    P = d["pixels"]
+    sb, sp = res["show"]["balance"], res["show"]["power"]
+    ref = res["ref"]
+    top = cell.subgridspec(1, 2, width_ratios=[1, 5.2], wspace=0.02)
     ax0 = fig.add_subplot(top[0, 0])
     scene_thumbnail(ax0, scene, size=(360, 360))
     pos = ax0.get_position()
@@ -175,12 +192,17 @@ def main_figure(scene, res):
     ax1.text(0, -0.06, f"strips: sRGB, white = {white:.3g} (the brightest highlights clip)", fontsize=9,
              color="#666", transform=ax1.transAxes, va="top")
 
-    # the four estimators, plate by plate, as curves
+
+def _plate_curves(fig, cell, res, plate_runs):
+    """The four estimators, plate by plate, as curves over the reference."""
+    d = res["data"]
+    sb, sp = res["show"]["balance"], res["show"]["power"]
+    ref = res["ref"]
     est = [("BSDF sampling alone", sb.unweighted[0], BSDF_COLOR),
            ("light sampling alone", sb.unweighted[1], LIGHT_COLOR),
            ("MIS, balance", sb.image, "k"),
            ("MIS, power", sp.image, "#1b7837")]
-    mid = outer[1].subgridspec(len(est), len(plate_runs), hspace=0.12, wspace=0.12)
+    mid = cell.subgridspec(len(est), len(plate_runs), hspace=0.12, wspace=0.12)
     for c, (a, b, name) in enumerate(plate_runs):
         xs = np.arange(a, b + 1)
         ymax = 1.5 * max(ref[a:b + 1].max(), 1e-12)
@@ -203,15 +225,16 @@ def main_figure(scene, res):
             rel = float(np.sqrt(np.mean((values[a:b + 1] - ref[a:b + 1]) ** 2)) / max(ref[a:b + 1].mean(), 1e-300))
             ax.text(0.98, 0.95, f"RMS error {100 * rel:.0f} %", transform=ax.transAxes, ha="right", va="top",
                     fontsize=9, color="#333", bbox=dict(fc="white", ec="none", alpha=0.8, pad=1))
-    fig.text(0.105, outer[1].get_position(fig).y0 - 0.012,
+    fig.text(0.105, cell.get_position(fig).y0 - 0.012,
              f"grey: the reference; ▲: above the axis.  Pixels of each plate, {d['spp_shown']} spp.  "
              "RMS error relative to the plate's mean.", fontsize=9.5, color="#555", va="top")
 
+
+def _relative_errors(ax2, res, runs, plate_px):
+    """Each estimator's relative error of one sample, per lit plate pixel, log scale."""
+    P = res["data"]["pixels"]
+    hb, hp = res["hi"]["balance"], res["hi"]["power"]
     x = np.arange(P)
-    plate_px = np.zeros(P, bool)
-    for a, b, _ in plate_runs:
-        plate_px[a:b + 1] = ref[a:b + 1] > 0.01 * ref[a:b + 1].max()
-    ax2 = fig.add_subplot(outer[2])
     rv = res["rv"]
     floor = 0.02
     missed = {"bsdf": hb.unweighted[0] == 0, "light": hb.unweighted[1] == 0,
@@ -241,7 +264,13 @@ def main_figure(scene, res):
             if pix[i, j] >= 0:
                 ax2.text(pix[i, j], 60, ["S", "M", "L", "XL"][j] if pix.shape[1] == 4 else str(j),
                          ha="center", fontsize=9, color="#555")
-    ax3 = fig.add_subplot(outer[3], sharex=ax2)
+
+
+def _bsdf_weights(ax3, res, runs, plate_px):
+    """The per-pixel weight of BSDF sampling, balance and power heuristic."""
+    P = res["data"]["pixels"]
+    hb, hp = res["hi"]["balance"], res["hi"]["power"]
+    x = np.arange(P)
     w = np.where(plate_px, hb.weights[0], np.nan)
     wp = np.where(plate_px, hp.weights[0], np.nan)
     ax3.plot(x, w, color=BSDF_COLOR, lw=1.5, label="balance: p_BSDF / (p_BSDF + p_light)", drawstyle="steps-mid")
@@ -258,7 +287,6 @@ def main_figure(scene, res):
         if a > 0:
             ax3.axvline(a - 0.5, color="#bbb", lw=0.6, ls=":", zorder=0)
     ax3.grid(axis="y", alpha=0.3)
-    return fig
 
 
 def grid_figure(scene, res):
