@@ -410,23 +410,30 @@ class InspectorView:
     # --- numbers --------------------------------------------------------------------------
 
     def _update_tables(self, im):
+        """The numbers under the strips: the selected pixel's, and the selected path's."""
         for a in self._table_artists:
             a.remove()
         self._table_artists = []
+        self._pixel_table(im)
+        self._path_table()
+
+    #: line height of the tables, in axes fractions
+    LINE = 1.0 / 11.5
+
+    def _table_text(self, ax, x, y, s, **kw):
+        """A line of a table (monospace unless ``family`` says otherwise), kept for removal."""
+        kw.setdefault("fontsize", 11.5)
+        kw.setdefault("family", MONO)
+        kw.setdefault("color", FG)
+        t = ax.text(x, y, s, transform=ax.transAxes, va="top", **kw)
+        self._table_artists.append(t)
+        return t
+
+    def _pixel_table(self, im):
+        """The selected pixel: every technique's estimate and weight."""
         st = self.state
         k, j, S = st.length, st.pixel, st.length + 2
-        fs = 11.5
-        line = 1.0 / 11.5
-
-        def text(ax, x, y, s, **kw):
-            kw.setdefault("fontsize", fs)
-            kw.setdefault("family", MONO)
-            kw.setdefault("color", FG)
-            t = ax.text(x, y, s, transform=ax.transAxes, va="top", **kw)
-            self._table_artists.append(t)
-            return t
-
-        # the selected pixel: every technique's estimate
+        line, text = self.LINE, self._table_text
         ax = self.est_ax
         text(ax, 0, 1.0, f"pixel j = {j}", fontsize=14, weight="bold", family="DejaVu Sans")
         text(ax, 0, 1 - line, f"combined I = {im.image[j]:.4g} ± {im.image_stderr[j]:.2g}",
@@ -446,7 +453,11 @@ class InspectorView:
                 t = text(ax, 0, y, row, weight=bold)
             self.estimate_rows.append(dict(s=s, text=t))
 
-        # the selected path: pdfs under every technique and weights
+    def _path_table(self):
+        """The selected path: its pdf under every technique, the sample counts and weights."""
+        st = self.state
+        k, j, S = st.length, st.pixel, st.length + 2
+        line, text = self.LINE, self._table_text
         ax = self.path_ax
         p = st.selected_path
         self.table_rows = []
