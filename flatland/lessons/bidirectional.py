@@ -179,7 +179,7 @@ def check_mis_weight(mis_weight) -> None:
     got, want = np.array(got), np.array(want)
     if np.allclose(got, want, rtol=1e-9, atol=1e-12):
         say(f"✓ Exercise 5.1: mis_weight is correct ({len(cases)} paths from {len(_MIS_SCENES)} "
-             f"scene/length pairs, {len(got)} weights, balance and power heuristics)")
+            f"scene/length pairs, {len(got)} weights, balance and power heuristics)")
         return
     why = ("p_{s'}(x̄) = ∏_{i<s'} p→(x_i) · ∏_{i≥s'} p←(x_i), so p_{s+1}/p_s = p→(x_s)/p←(x_s), and "
            "w_s = (n_s p_s)^β / Σ_{s' that can sample x̄} (n_{s'} p_{s'})^β.")

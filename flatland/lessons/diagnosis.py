@@ -156,7 +156,7 @@ def first_seen(where: str, got: float, want: float) -> str:
 
 
 def diagnose_scalar(head, got, want, wheres, factors, labels, known, signs=None, zeros=None,
-                     candidates=()):
+                    candidates=()):
     """Raise an ExerciseError that explains got ≠ want (arrays over the same inputs).
 
     factors   name → positive array, the quantities the ratio is fitted by;

@@ -179,4 +179,4 @@ def check_power_heuristic(power_heuristic) -> None:
                 "weight is unchanged, and the largest term becomes 1 (flatland goes further and "
                 f"works with logarithms of ratios, kernels/mis.py).\n  on the input {wh[i]}")
     say(f"✓ Exercise 4.2: power_heuristic is correct ({len(cases) + len(extreme)} sets of pdfs, "
-         "β = 2, 3, 1/2, extreme densities included)")
+        "β = 2, 3, 1/2, extreme densities included)")

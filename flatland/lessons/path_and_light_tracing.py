@@ -48,7 +48,7 @@ def check_next_event_point_light(next_event_point_light) -> None:
     for x, n, f, lp, I, c, r in rows:
         where = fmt_args(names, (x, n, f, lp, I))
         got.append(as_number(call_exercise(next_event_point_light, (x.copy(), n.copy(), f, lp.copy(), I), head,
-                                 where), head, where))
+                                           where), head, where))
         wheres.append(where)
     got = np.array(got)
     f, I, c, r = (np.array([row[i] for row in rows]) for i in (2, 4, 5, 6))
@@ -64,13 +64,13 @@ def check_next_event_point_light(next_event_point_light) -> None:
         mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D point light's falloff.", why),
         mistake_key(1, {"r": 1}): ("the division by the distance r is missing.", why),
         mistake_key(1, {"r": 2}): ("the cosine is computed from the unnormalised direction "
-                            "light − x (n·(light − x) = r cos θ).", why),
+                                   "light − x (n·(light − x) = r cos θ).", why),
         mistake_key(1, {"c": -1}): ("the cosine at x is missing.", why),
         mistake_key(1, {"f": -1}): ("the BSDF value f_x is missing: E is the irradiance, the reflected "
-                             "radiance is f_x · E.", why),
+                                    "radiance is f_x · E.", why),
         mistake_key(1, {"I": -1}): ("the intensity is missing.", why),
         mistake_key(2 * math.pi, {}): ("a factor 2π too many: next-event estimation evaluates the light "
-                                "directly, no direction pdf (1/(2π)) is involved.", why),
+                                       "directly, no direction pdf (1/(2π)) is involved.", why),
         mistake_key(1 / (2 * math.pi), {}): ("a factor 1/(2π) too many: I is already per radian.", why),
         mistake_key(1 / math.pi, {}): ("a factor 1/π too many.", why),
     }
@@ -80,7 +80,7 @@ def check_next_event_point_light(next_event_point_light) -> None:
                      "flatland's normals are front normals and surfaces are two-sided: here the "
                      "camera sees x from the lit side, so use |cos θ_x|.")]
     diagnose_scalar(head, got, want, wheres, {"f": f, "I": I, "c": np.abs(c), "r": r}, labels, known,
-                     signs, zeros)
+                    signs, zeros)
 
 
 @lru_cache(maxsize=None)
@@ -122,9 +122,85 @@ def check_light_tracing_contribution(light_tracing_contribution) -> None:
     equal steps of u = tan θ, points outside the view not rejected; for the value:
     cos⁴ (3D) for cos³, a missing cosine at either end, 1/r², a missing Δu.
     """
-    from ..scene import Camera
     head = "Exercise 2.2 (light_tracing_contribution)"
-    rng = seeded_rng()
+    cams, rows = _light_tracing_inputs(seeded_rng())
+    names = ("y", "n_y", "f_y", "beta", "camera")
+    gp, gv, wp, wv, wheres = [], [], [], [], []
+    for cam, y, n, f, beta, theta, r in rows:
+        where = fmt_args(names[:4], (y, n, f, beta)) + (f", camera = Camera(position={fmt(np.asarray(cam.position))}, "
+                                                        f"direction={fmt(cam.direction)}, fov={cam.fov:g}, pixels={cam.pixels})")
+        out = call_exercise(light_tracing_contribution, (y.copy(), n.copy(), f, beta, cam), head, where)
+        try:
+            pixel, value = out
+        except (TypeError, ValueError):
+            raise ExerciseError(f"{head}: should return a pair (pixel, value), got {out!r}\n"
+                                f"  on the input {where}") from None
+        try:
+            pixel = int(pixel)
+        except (TypeError, ValueError):
+            raise ExerciseError(f"{head}: the pixel should be a whole number (−1 outside the view), "
+                                f"got {pixel!r}\n  on the input {where}") from None
+        gp.append(pixel)
+        gv.append(as_number(value, head, where, "a number as the value"))
+        p, v = reference_light_tracing_contribution(y, n, f, beta, cam)
+        wp.append(p)
+        wv.append(v)
+        wheres.append(where)
+    gp, gv, wp, wv = map(np.array, (gp, gv, wp, wv))
+    if np.array_equal(gp, wp) and np.allclose(gv, wv, rtol=RTOL, atol=0):
+        say(f"✓ Exercise 2.2: light_tracing_contribution is correct ({len(rows)} vertices, "
+            f"{len(cams)} cameras)")
+        return
+    _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows)
+    inside = wp >= 0
+    outside = ~inside
+    if np.any((gp[outside] >= 0) | (gv[outside] != 0)):
+        i = first_index(outside & ((gp >= 0) | (gv != 0)))
+        raise ExerciseError(f"{head}: this vertex is outside the camera's view (behind it, or "
+                            f"|u| ≥ tan(φ/2)): return (−1, 0.0).\n  on the input {wheres[i]} "
+                            f"you returned ({gp[i]}, {fmt(gv[i])}).")
+    theta = np.array([row[5] for row in rows])
+    r = np.array([row[6] for row in rows])
+    P = np.array([row[0].pixels for row in rows])
+    du = np.array([row[0].pixel_width for row in rows])
+    cos_c = np.cos(theta)
+    cos_y = np.array([abs(float(row[2] @ ((row[1] - np.asarray(row[0].position)) / row[6]))) for row in rows])
+    f = np.array([row[3] for row in rows])
+    beta = np.array([row[4] for row in rows])
+    why = ("β f_y G W_e with G = |cos θ_y| cos θ / r (one power of distance; θ is the angle at the "
+           "camera, from the view direction) and W_e = 1/(Δu cos³θ) in 2D (CONVENTIONS.md), so the "
+           "value is β f_y |cos θ_y| / (r Δu cos²θ).")
+    labels = {"cc": "cos θ", "cy": "|cos θ_y|", "r": "r", "du": "Δu", "P": "P",
+              "f": "f_y", "b": "β", "th": "tan(φ/2)"}
+    known = {
+        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e = 1/(Δu cos⁴θ), which is "
+                                     "the 3D importance (in the plane it is cos³θ), or the cosine at the "
+                                     "camera is missing from G.", why),
+        mistake_key(1, {"cc": 1}): ("your value has one cos θ too many: W_e = 1/(Δu cos³θ) (did you write "
+                                    "cos²θ?), times cos θ in G.", why),
+        mistake_key(1, {"cc": 2}): ("your value is cos²θ too small: W_e's 1/cos³θ is missing, or written as "
+                                    "1/cos θ.", why),
+        mistake_key(1, {"cc": 3}): ("W_e's 1/cos³θ is missing.", why),
+        mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D geometry term.", why),
+        mistake_key(1, {"r": 1}): ("the 1/r of the geometry term is missing.", why),
+        mistake_key(1, {"du": 1}): ("the 1/Δu of W_e is missing (Δu = camera.pixel_width, the pixel's "
+                                    "width on the image line).", why),
+        mistake_key(1, {"P": -1}): ("you divide by the image's full width 2 tan(φ/2) instead of the pixel's "
+                                    "width Δu.", why),
+        mistake_key(1, {"cy": -1}): ("the cosine at y is missing from G.", why),
+        mistake_key(1, {"f": -1}): ("f_y is missing.", why),
+        mistake_key(1, {"b": -1}): ("the throughput β is missing.", why),
+    }
+    sel = inside
+    fac = {"cc": cos_c, "cy": cos_y, "r": r, "du": du, "P": P.astype(float), "f": f, "b": beta}
+    diagnose_scalar(head, gv[sel], wv[sel], [w for w, s in zip(wheres, sel) if s],
+                    {k: v[sel] for k, v in fac.items()}, labels, known)
+
+
+def _light_tracing_inputs(rng):
+    """(cameras, rows): five pinholes, and 36 light vertices for each, 30 of them in view;
+    a row is (camera, y, n_y, f_y, β, θ, r) with θ the angle at the camera, r the distance."""
+    from ..scene import Camera
     cams = []
     for fov, P in ((70.0, 16), (40.0, 64), (110.0, 9), (90.0, 32), (25.0, 5)):
         pos = rng.uniform(-1, 1, 2)
@@ -146,37 +222,14 @@ def check_light_tracing_contribution(light_tracing_contribution) -> None:
                 n = -w + 0.1 * rt
                 n = n / np.hypot(*n)
             rows.append((cam, y, n, float(rng.uniform(0.05, 0.5)), float(rng.uniform(0.5, 20)), theta, r))
-    names = ("y", "n_y", "f_y", "beta", "camera")
-    gp, gv, wp, wv, wheres = [], [], [], [], []
-    for cam, y, n, f, beta, theta, r in rows:
-        where = fmt_args(names[:4], (y, n, f, beta)) + (f", camera = Camera(position={fmt(np.asarray(cam.position))}, "
-                                                         f"direction={fmt(cam.direction)}, fov={cam.fov:g}, pixels={cam.pixels})")
-        out = call_exercise(light_tracing_contribution, (y.copy(), n.copy(), f, beta, cam), head, where)
-        try:
-            pixel, value = out
-        except (TypeError, ValueError):
-            raise ExerciseError(f"{head}: should return a pair (pixel, value), got {out!r}\n"
-                                f"  on the input {where}") from None
-        try:
-            pixel = int(pixel)
-        except (TypeError, ValueError):
-            raise ExerciseError(f"{head}: the pixel should be a whole number (−1 outside the view), "
-                                f"got {pixel!r}\n  on the input {where}") from None
-        gp.append(pixel)
-        gv.append(as_number(value, head, where, "a number as the value"))
-        p, v = reference_light_tracing_contribution(y, n, f, beta, cam)
-        wp.append(p)
-        wv.append(v)
-        wheres.append(where)
-    gp, gv, wp, wv = map(np.array, (gp, gv, wp, wv))
-    if np.array_equal(gp, wp) and np.allclose(gv, wv, rtol=RTOL, atol=0):
-        say(f"✓ Exercise 2.2: light_tracing_contribution is correct ({len(rows)} vertices, "
-             f"{len(cams)} cameras)")
-        return
+    return cams, rows
+
+
+def _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows):
+    """Raise an ExerciseError if a vertex in view got the wrong pixel (mirrored, off by one,
+    equal steps of the angle, …)."""
     P = np.array([row[0].pixels for row in rows])
-    du = np.array([row[0].pixel_width for row in rows])
     theta = np.array([row[5] for row in rows])
-    r = np.array([row[6] for row in rows])
     inside = wp >= 0
     conv = ("Pixel j covers u ∈ [−tan(φ/2) + jΔu, −tan(φ/2) + (j+1)Δu) on the image line at unit "
             "distance, u = (ω·r)/(ω·d) = tan θ with r = camera.right (d turned clockwise); "
@@ -198,41 +251,3 @@ def check_light_tracing_contribution(light_tracing_contribution) -> None:
             raise ExerciseError(f"{head}: your pixels are equal steps of the angle θ; they are equal "
                                 f"steps of u = tan θ on the image line.\n  {conv}\n{seen}")
         raise ExerciseError(f"{head}: wrong pixel for a vertex inside the view.\n  {conv}\n{seen}")
-    outside = ~inside
-    if np.any((gp[outside] >= 0) | (gv[outside] != 0)):
-        i = first_index(outside & ((gp >= 0) | (gv != 0)))
-        raise ExerciseError(f"{head}: this vertex is outside the camera's view (behind it, or "
-                            f"|u| ≥ tan(φ/2)): return (−1, 0.0).\n  on the input {wheres[i]} "
-                            f"you returned ({gp[i]}, {fmt(gv[i])}).")
-    cos_c = np.cos(theta)
-    cos_y = np.array([abs(float(row[2] @ ((row[1] - np.asarray(row[0].position)) / row[6]))) for row in rows])
-    f = np.array([row[3] for row in rows])
-    beta = np.array([row[4] for row in rows])
-    why = ("β f_y G W_e with G = |cos θ_y| cos θ / r (one power of distance; θ is the angle at the "
-           "camera, from the view direction) and W_e = 1/(Δu cos³θ) in 2D (CONVENTIONS.md), so the "
-           "value is β f_y |cos θ_y| / (r Δu cos²θ).")
-    labels = {"cc": "cos θ", "cy": "|cos θ_y|", "r": "r", "du": "Δu", "P": "P",
-              "f": "f_y", "b": "β", "th": "tan(φ/2)"}
-    known = {
-        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e = 1/(Δu cos⁴θ), which is "
-                              "the 3D importance (in the plane it is cos³θ), or the cosine at the "
-                              "camera is missing from G.", why),
-        mistake_key(1, {"cc": 1}): ("your value has one cos θ too many: W_e = 1/(Δu cos³θ) (did you write "
-                             "cos²θ?), times cos θ in G.", why),
-        mistake_key(1, {"cc": 2}): ("your value is cos²θ too small: W_e's 1/cos³θ is missing, or written as "
-                             "1/cos θ.", why),
-        mistake_key(1, {"cc": 3}): ("W_e's 1/cos³θ is missing.", why),
-        mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D geometry term.", why),
-        mistake_key(1, {"r": 1}): ("the 1/r of the geometry term is missing.", why),
-        mistake_key(1, {"du": 1}): ("the 1/Δu of W_e is missing (Δu = camera.pixel_width, the pixel's "
-                             "width on the image line).", why),
-        mistake_key(1, {"P": -1}): ("you divide by the image's full width 2 tan(φ/2) instead of the pixel's "
-                            "width Δu.", why),
-        mistake_key(1, {"cy": -1}): ("the cosine at y is missing from G.", why),
-        mistake_key(1, {"f": -1}): ("f_y is missing.", why),
-        mistake_key(1, {"b": -1}): ("the throughput β is missing.", why),
-    }
-    sel = inside
-    fac = {"cc": cos_c, "cy": cos_y, "r": r, "du": du, "P": P.astype(float), "f": f, "b": beta}
-    diagnose_scalar(head, gv[sel], wv[sel], [w for w, s in zip(wheres, sel) if s],
-                     {k: v[sel] for k, v in fac.items()}, labels, known)

@@ -58,7 +58,7 @@ def check_geometry_term(geometry_term) -> None:
     for x, nx, y, ny, cx, cy, r in rows:
         where = fmt_args(names, (x, nx, y, ny))
         got.append(as_number(call_exercise(geometry_term, (x.copy(), nx.copy(), y.copy(), ny.copy()), head, where),
-                           head, where))
+                             head, where))
         want.append(abs(cx) * abs(cy) / r)
         wheres.append(where)
     got, want = np.array(got), np.array(want)
@@ -73,16 +73,16 @@ def check_geometry_term(geometry_term) -> None:
               "segment dℓ at distance r subtends the angle |cos θ_y| dℓ / r, not dA / r² as in 3D.")
     known = {
         mistake_key(1, {"r": -1}): ("one power of distance too many: 1/r² instead of 1/r (that is the 3D "
-                             "geometry term).", planar),
+                                    "geometry term).", planar),
         mistake_key(1, {"r": 1}): ("the division by the distance ‖x − y‖ is missing.", planar),
         mistake_key(1, {"r": 2}): ("the cosines are computed from the unnormalised direction y − x: "
-                            "n·(y − x) = ‖y − x‖ cos θ.",
-                            "Divide y − x by its length before taking the dot products."),
+                                   "n·(y − x) = ‖y − x‖ cos θ.",
+                                   "Divide y − x by its length before taking the dot products."),
         mistake_key(1, {"r": -2}): ("two powers of distance too many (1/r³).", planar),
         mistake_key(1, {"cx": -1}): ("the cosine at x, |cos θ_x| = |n_x · (y − x)| / ‖y − x‖, is missing.",
-                              planar),
+                                     planar),
         mistake_key(1, {"cy": -1}): ("the cosine at y, |cos θ_y| = |n_y · (x − y)| / ‖x − y‖, is missing.",
-                              planar),
+                                     planar),
         mistake_key(1, {"cx": -1, "cy": -1}): ("both cosines are missing.", planar),
         mistake_key(1, {"cx": 1}): ("the cosine at x appears twice.", planar),
         mistake_key(1, {"cy": 1}): ("the cosine at y appears twice.", planar),
@@ -111,7 +111,7 @@ def check_geometry_term(geometry_term) -> None:
          "segments' front normals: use |cos θ| (visibility is a separate factor, 1 here)."),
     ]
     diagnose_scalar(head, got, want, wheres, {"cx": np.abs(cx), "cy": np.abs(cy), "r": r}, labels,
-                     known, signs, zeros, candidates)
+                    known, signs, zeros, candidates)
 
 
 def check_angle_to_area(angle_to_area) -> None:
@@ -147,7 +147,7 @@ def check_angle_to_area(angle_to_area) -> None:
         mistake_key(1, {"c": -1}): ("the cosine at y is missing.", why),
         mistake_key(1, {"c": -2}): ("you divide by |cos θ_y| instead of multiplying.", why),
         mistake_key(1, {"c": -2, "r": 2}): ("this is the inverse conversion, area → angle "
-                                      "(p_σ = p_A dist / |cos θ_y|).", why),
+                                            "(p_σ = p_A dist / |cos θ_y|).", why),
         mistake_key(1, {"p": -2, "c": -2, "r": 2}): ("this is the inverse conversion, upside down.", why),
     }
     signs = [("c", cos, "negative where cos_y < 0: a density is never negative; use |cos θ_y| (cos_y "
@@ -156,4 +156,4 @@ def check_angle_to_area(angle_to_area) -> None:
                        "against the segment's front normal; a ray that hits the back side has "
                        "cos_y < 0 and the same density: use |cos θ_y|.")]
     diagnose_scalar(head, got, want, wheres, {"p": pdf, "c": np.abs(cos), "r": dist}, labels, known,
-                     signs, zeros)
+                    signs, zeros)

@@ -80,7 +80,7 @@ def check_can_sample(can_sample) -> None:
     got, want = np.array(got), np.array(want)
     if np.array_equal(got, want):
         say(f"✓ Exercise 6.1: can_sample is correct (all {len(rows)} techniques of every delta pattern, "
-             "k = 1 … 5)")
+            "k = 1 … 5)")
         return
 
     def rule(f):

@@ -59,7 +59,7 @@ def check_vpl_contribution(vpl_contribution) -> None:
     want = power * np.minimum(c, clamp)
     if np.allclose(got, want, rtol=RTOL, atol=0):
         say(f"✓ Exercise 3.1: vpl_contribution is correct ({len(rows)} VPL–point pairs, half of "
-             "them clamped)")
+            "them clamped)")
         return
     free = np.isinf(clamp)
     why = ("The VPL's contribution is β · c with the connection factor c = f_y G(y ↔ x) f_x, "
@@ -102,9 +102,9 @@ def check_vpl_contribution(vpl_contribution) -> None:
         zeros = [(((cy < 0) | (cx < 0)), "0 wherever a normal points away: you clamp a cosine at "
                                          "zero; use |cos θ| (two-sided surfaces, front normals).")]
         diagnose_scalar(head + ", unclamped (clamp = inf)", got[free], wanted_free,
-                         [w for w, f in zip(wheres, free) if f],
-                         {"ry": ry[free], "rx": rx[free], "cy": np.abs(cy[free]), "cx": np.abs(cx[free]),
-                          "r": r[free], "p": power[free]}, labels, known, signs, zeros)
+                        [w for w, f in zip(wheres, free) if f],
+                        {"ry": ry[free], "rx": rx[free], "cy": np.abs(cy[free]), "cx": np.abs(cx[free]),
+                         "r": r[free], "p": power[free]}, labels, known, signs, zeros)
     bad = ~np.isclose(got, want, rtol=RTOL, atol=0)
     i = first_index(bad)
     raise ExerciseError(f"{head}: right without clamping, wrong with it.  The clamped contribution is "
