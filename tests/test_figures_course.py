@@ -2,7 +2,7 @@
 behind them say what the figures claim.
 
 The command runs once for the module (it takes a minute or two); the statistical
-checks read its index.json.  The unit tests of flatland/mis1d.py are fast and
+checks read its index.json.  The unit tests of flatland/integrators/mis1d.py are fast and
 independent of it.
 """
 
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from flatland import mis1d
+from flatland.integrators import mis1d
 from flatland.testing import chi2_counts, integrate_bins
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,8 +107,8 @@ def test_bias_curve_shape(figures, key):
 def test_clamped_render_is_darker_by_what_the_curve_says(figures, key):
     """An independent clamped render (another seed: in the figure run, and here again)
     is darker than the converged reference, by the curve's amount within the errors."""
-    from flatland.figures_vpl import KMAX, KMIN, vpl_scenes
-    from flatland.vpl import render_vpl
+    from flatland.figures.vpl import KMAX, KMIN, vpl_scenes
+    from flatland.integrators.vpl import render_vpl
     d = figures[1]["figures"]["vpl"]["data"][key]
     c, chk, ref = d["curve"], d["check"], d["reference"]
     q = c["thresholds"].index(chk["threshold"])
@@ -173,7 +173,7 @@ def test_veach_pattern(figures):
     assert r["balance"] < min(r["bsdf"], r["light"]) and r["power"] < min(r["bsdf"], r["light"])
 
 
-# --- unit tests of flatland/mis1d.py (fast) ---------------------------------------------
+# --- unit tests of flatland/integrators/mis1d.py (fast) ---------------------------------------------
 
 PR = mis1d.Problem()
 
@@ -248,12 +248,12 @@ def test_variance_table_is_deterministic():
 
 
 def test_veach_mis_geometry():
-    """scenes/veach_mis.toml: every plate shows every light (the light's mirror image lands on
+    """scene/builtin/veach_mis.toml: every plate shows every light (the light's mirror image lands on
     the plate, in order: sharpest plate first, smallest light first), no light is in view,
     and the lights have equal power."""
     from flatland import load_scene
-    from flatland.figures_veach import highlight_pixels, plates_and_lights
-    from flatland.figures_vpl import pixel_hits, segment_names
+    from flatland.figures.veach import highlight_pixels, plates_and_lights
+    from flatland.figures.surfaces import pixel_hits, segment_names
     scene = load_scene("veach_mis")
     pix = highlight_pixels(scene)
     assert (pix >= 0).all()

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from flatland import lessons_check as lc
-from flatland.lessons_check import ExerciseError
+from flatland import lessons as lc
+from flatland.lessons import ExerciseError
 
 ROOT = Path(__file__).resolve().parents[1]
 LESSONS = ROOT / "lessons"
@@ -348,7 +348,7 @@ def test_a_crash_in_the_students_code_is_reported_with_its_input():
 # ------------------------------------------------------- the references agree with flatland
 
 def test_heuristic_references_agree_with_mis1d():
-    from flatland import mis1d
+    from flatland.integrators import mis1d
     pr = mis1d.Problem()
     x = np.linspace(0, 1, 101)
     pa, pb = pr.p_a(x), pr.p_b(x)

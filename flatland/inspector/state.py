@@ -39,8 +39,8 @@ same kernels as the renderer (:func:`flatland.kernels.diagnostics.sample_techniq
 and keeps, for every technique s, the first few paths it builds that contribute to
 pixel j (for light tracing, t ≤ 1, the ones that land in j).  For each it records
 the unweighted estimate f_j(x̄)/p_s(x̄), the pdf p_{s'}(x̄) of every technique s'
-computed from scratch (:class:`flatland.mis_reference.PathPdfs`), the MIS weights
-from those pdfs (:func:`flatland.mis_reference.reference_weights`) and the weights of
+computed from scratch (:class:`flatland.reference.mis.PathPdfs`), the MIS weights
+from those pdfs (:func:`flatland.reference.mis.reference_weights`) and the weights of
 the renderer's fast bookkeeping, for comparison.
 """
 
@@ -53,7 +53,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..errors import SceneError
-from ..render import TechniqueImages, _heuristic, render_techniques
+from ..integrators.bpt import TechniqueImages, heuristic_code, render_techniques
 from ..scene import Material, PointLight, Scene, Shape, compile_scene
 
 #: at most this many pixel samples (pixels × spp) in one progressive pass
@@ -296,9 +296,9 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
     seeded by (seed, pixel, s).
     """
     from ..kernels.diagnostics import sample_technique_paths
-    from ..mis_reference import PathPdfs, reference_weights
+    from ..reference.mis import PathPdfs, reference_weights
 
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     k, P = length, sd.cam_pixels
     S = k + 2
     wanted = np.ones(S, bool) if can_sample is None else np.asarray(can_sample, bool)
@@ -394,16 +394,18 @@ class InspectorState:
 
     ``technique`` is None (every technique) or the s of one technique; ``spp`` the
     sample count the progressive render refines to; ``first_spp`` that of its first
-    pass (default: 256 pixel samples in all, at least 1 per pixel).
+    pass (default: 256 pixel samples in all, at least 1 per pixel).  ``lights`` are
+    the movable lights (:class:`LightSpec`), ``light_shapes`` the indices of the base
+    scene's shapes that they replace (the view draws the others as the static scene).
     """
 
     def __init__(self, scene: Scene, length: int = 3, technique: int | None = None,
                  mis: str = "balance", spp: int = 1024, seed: int = 0, beta: float = 2.0,
                  first_spp: int | None = None, pixel: int | None = None,
                  paths_per_technique: int = 3, max_pairs: int = 16384):
-        _heuristic(mis, beta)
+        heuristic_code(mis, beta)
         self.base_scene = scene
-        self.lights, self._light_shapes = _light_specs(scene)
+        self.lights, self.light_shapes = _light_specs(scene)
         self.seed = int(seed)
         self.beta = float(beta)
         self.mis = mis
@@ -473,7 +475,7 @@ class InspectorState:
 
     def _rebuild_scene(self, initial: bool = False):
         self.scene = self.base_scene if initial else _build_scene(
-            self.base_scene, self.lights, self._light_shapes)
+            self.base_scene, self.lights, self.light_shapes)
         self.sd = compile_scene(self.scene)
         self.scene_revision += 1
 
@@ -499,7 +501,7 @@ class InspectorState:
         self._path_index = None
 
     def set_mis(self, name: str):
-        _heuristic(name, self.beta)
+        heuristic_code(name, self.beta)
         if name != self.mis:
             self.mis = name
             self._reset()
@@ -599,12 +601,6 @@ class InspectorState:
             self.first_render_seconds = seconds
         return len(self.passes) < len(self._schedule)
 
-    def refinement(self):
-        """A generator: renders pass after pass, yielding the combined images after each."""
-        while not self.done:
-            self.step()
-            yield self.images()
-
     def refine(self, max_seconds: float | None = None) -> TechniqueImages:
         """Render passes until done (or for about ``max_seconds``); the combined images."""
         start = time.perf_counter()
@@ -624,7 +620,7 @@ class InspectorState:
     @property
     def pixel_paths(self) -> PixelPaths:
         if self._pixel_paths is None:
-            from ..render import can_sample
+            from ..integrators.bpt import can_sample
             self._pixel_paths = compute_pixel_paths(
                 self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
                 self.paths_per_technique, max_pairs=self.max_pairs,
@@ -648,7 +644,7 @@ class InspectorState:
     def suggest_pixel(self, candidates: int = 5) -> int:
         """A pixel worth inspecting: among a few evenly spread, lit pixels, the one where the
         most techniques that can sample the scene found a path (ties: the brightest)."""
-        from ..render import can_sample
+        from ..integrators.bpt import can_sample
         im = self.images()
         P, able = self.n_pixels, can_sample(self.scene, self.length)
         order = np.argsort(-im.image, kind="stable")

@@ -22,7 +22,7 @@ own), and the MIS combinations (balance, power; sub-path reuse).  All lengths 1 
 and single technique families (s = 0 only: path tracing without next-event
 estimation; t = 1 only: light tracing).
 
-Time is wall-clock seconds of :func:`flatland.render.render_bpt` with warm kernels
+Time is wall-clock seconds of :func:`flatland.integrators.bpt.render_bpt` with warm kernels
 (time.perf_counter; the best of a few repeats, since other work on the machine can
 only slow a render down).  Times to 1 % are extrapolated from a fit
 RMSE = c / sqrt(t) to the measured points: t₁ % = (c / 0.01)².  A method whose error
@@ -45,9 +45,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .output import BACKGROUND, INK, MUTED, font, srgb
-from .scene import Scene, compile_scene
-from .output import jsonable as _jsonable, paragraph as _paragraph
+from ..scene import Scene, compile_scene
+from .gallery import jsonable
+from .page import BACKGROUND, INK, MUTED, WARN, font, mpl_figure, mpl_image, paragraph
+from .strips import strip_image
 
 SCENES = ("cornell", "pool", "cornell_up")
 #: the fixed path length of the per-technique comparison, per scene
@@ -103,7 +104,7 @@ class _threads:
 def ceiling_lit_cornell() -> Scene:
     """The Cornell box with its light lowered to y = 0.7, shortened to 0.3 and turned
     to shine up (its back side), at the same power: the room sees only the lit ceiling."""
-    from .scenefile import load_scene
+    from ..scene import load_scene
     sc = load_scene("cornell")
     i, sh = next((i, s) for i, s in enumerate(sc.shapes) if sc.materials[s.materials[0]].emission > 0)
     m = sc.materials[sh.materials[0]]
@@ -121,7 +122,7 @@ def ceiling_lit_cornell() -> Scene:
 def scene_by_name(name: str) -> Scene:
     if name == "cornell_up":
         return ceiling_lit_cornell()
-    from .scenefile import load_scene
+    from ..scene import load_scene
     return load_scene(name)
 
 
@@ -136,7 +137,7 @@ SCENE_TITLES = {"cornell": "Cornell box (light shines down)",
 
 def warm_up():
     """Compile (or load) every kernel the measurements use, on a tiny render."""
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     sc = scene_by_name("cornell").with_camera(pixels=4)
     render_bpt(sc, 1, 3, spp=1, seed=0)
     render_bpt(sc, 1, 3, spp=1, seed=0, techniques="pt")
@@ -156,7 +157,7 @@ def timed(fn, repeats: int = 1):
 
 def reference(scene: Scene, spp: int, seed: int, max_length: int = MAX_LENGTH, sd=None):
     """The converged reference: BPT (balance) over lengths 1 … K, cached for the run."""
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     key = (repr(scene), max_length, spp, seed)
     if key not in _REFERENCES:
         sd = compile_scene(scene) if sd is None else sd
@@ -179,8 +180,8 @@ def rel_rms(stderr, ref) -> float:
 
 def configurations(scene: Scene, k: int, K: int = MAX_LENGTH) -> list[dict]:
     """What is measured: per-technique (length k), MIS (length k), full-image methods."""
-    from .output import technique_label
-    from .render import can_sample
+    from ..output import technique_label
+    from ..integrators.bpt import can_sample
     able = can_sample(scene, k)
     out = []
     for s in range(k + 2):
@@ -257,7 +258,7 @@ def convergence_many(scene: Scene, sd, ref, cfgs, spps, seed: int, repeats: int)
     same every time: same seed).  CPU seconds (time.process_time) are kept beside
     the wall-clock ones as a check.
     """
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     runs = {}
     for rep in range(max(1, repeats)):
         for ci, cfg in enumerate(cfgs):
@@ -343,7 +344,7 @@ def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = 
     sub-paths for every sample; ``independent=True`` with only the t = 0 technique of
     length K traces exactly those light sub-paths and nothing else).
     """
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     run = lambda spp, tech=None, mis="balance", ind=False: render_bpt(
         scene, 1, K, spp=int(spp), seed=seed, mis=mis, compiled=sd, techniques=tech,
         independent=ind)
@@ -471,22 +472,12 @@ def compute(quick: bool = True, seed: int = 0, scenes=SCENES) -> dict:
 # drawing
 # =====================================================================================
 
-WARN = (196, 40, 40)
 GOOD = (30, 120, 60)
 #: one colour per technique s (matplotlib's tab10 order) and for the combinations
 TECH_COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2"]
 FULL_STYLE = {"full_pt": ("#ff7f0e", "-", "s"), "full_bpt_balance": ("#111111", "-", "o"),
               "full_bpt_power": ("#111111", "--", "D"), "full_s0": ("#1f77b4", ":", "v"),
               "full_lt": ("#9467bd", ":", "^")}
-
-
-def _mpl_image(fig) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-
-
 
 
 def duration(sec: float) -> str:
@@ -512,10 +503,9 @@ def _style(c: dict):
 
 def convergence_figure(name: str, sc: dict, size=(1700, 1240)) -> Image.Image:
     """2 × 2 log-log: RMSE against spp and seconds, for length k and for all lengths."""
-    from matplotlib.figure import Figure
     W, H = size
     head = 150
-    fig = Figure(figsize=(W / 100, (H - head) / 100), dpi=100, facecolor=np.array(BACKGROUND) / 255)
+    fig = mpl_figure((W, H - head))
     axes = fig.subplots(2, 2)
     fig.subplots_adjust(left=0.06, right=0.78, top=0.95, bottom=0.07, wspace=0.18, hspace=0.3)
     k = sc["fixed_length"]
@@ -559,7 +549,7 @@ def convergence_figure(name: str, sc: dict, size=(1700, 1240)) -> Image.Image:
                          fontsize=13)
             if col == 1:
                 ax.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
-    plot = _mpl_image(fig)
+    plot = mpl_image(fig)
     img = Image.new("RGB", (W, H), BACKGROUND)
     img.paste(plot, (0, head))
     d = ImageDraw.Draw(img)
@@ -575,13 +565,12 @@ def convergence_figure(name: str, sc: dict, size=(1700, 1240)) -> Image.Image:
            f"lines: the fit RMSE = c/√x (to the points at ≥ {FIT_MIN_SPP} spp) extended to 1 % "
            f"(open marker), from which the times to 1 % are extrapolated; a method whose error "
            f"stops falling (“stalls”: it cannot sample part of the image) never gets there.")
-    _paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
+    paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
     return img
 
 
 def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Image:
     """BPT at 25 spp beside PT at the spp of equal time, per scene: strips and a 1D plot."""
-    from matplotlib.figure import Figure
     names = list(data["scenes"])
     W = size[0]
     block_h = 330
@@ -606,76 +595,81 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
            f"of its time; a path tracer without it would take "
            f"{', '.join(str(sc['equal_time']['pt_spp_without_unused']) for sc in data['scenes'].values())} "
            f"spp here.")
-    _paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
+    paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
     strip_w = 3 * 128
     for bi, name in enumerate(names):
-        sc = data["scenes"][name]
-        eq = sc["equal_time"]
-        im = images[name]
-        y0 = head + bi * block_h
-        P = len(im["reference"])
-        sw = (strip_w // P) * P if P <= strip_w else P
-        white = float(np.percentile(im["reference"], 99)) or 1.0
-        d.text((32, y0), sc["title"], font=font(20, bold=True), fill=INK)
-        rows = [("reference", im["reference"], f"{sc['reference']['spp']} spp BPT"),
-                (f"BPT, {eq['bpt_spp']} spp", im["bpt"],
-                 f"{1000 * eq['bpt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['bpt']:.1f} % "
-                 f"(over {EQ_SEEDS} seeds: {100 * eq['bpt_rmse']:.1f} %)"),
-                (f"PT, {eq['pt_spp']} spp", im["pt"],
-                 f"{1000 * eq['pt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['pt']:.1f} % "
-                 f"(over {EQ_SEEDS} seeds: {100 * eq['pt_rmse']:.1f} %)")]
-        for ri, (lab, vals, note) in enumerate(rows):
-            y = y0 + 36 + ri * 58
-            d.text((32, y + 15), lab, font=font(16), fill=INK, anchor="lm")
-            v = srgb(np.asarray(vals, float) / white)
-            strip = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB").resize((sw, 30), Image.NEAREST)
-            img.paste(strip, (170, y))
-            d.rectangle((170, y, 170 + sw, y + 30), outline=(180, 180, 176))
-            d.text((170, y + 33), note, font=font(13), fill=MUTED)
-        winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
-        ratio = max(eq["bpt_rmse"], eq["pt_rmse"]) / min(eq["bpt_rmse"], eq["pt_rmse"])
-        if ratio < 1.25:
-            msg = f"a draw: RMSEs within {100 * (ratio - 1):.0f} % of each other"
-            color = INK
-        else:
-            msg = (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
-                   f"less time to the same error")
-            color = GOOD if winner == "BPT" else WARN
-        yt = _paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
-                        fill=color)
-        _paragraph(d, (32, yt + 2),
-                   f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT time / BPT time = {eq['time_ratio']:.2f} "
-                   f"(CPU time: {eq['cpu_seconds']['ratio']:.2f});  "
-                   f"BPT with the power heuristic, {eq['bpt_spp']} spp: RMSE "
-                   f"{100 * eq['bpt_power_rmse']:.1f} %", font(13), 170 + sw - 32, fill=MUTED)
-        # the 1D plot
-        pw, ph = W - (170 + sw + 60), block_h - 20
-        fig = Figure(figsize=(pw / 100, ph / 100), dpi=100, facecolor=np.array(BACKGROUND) / 255)
-        ax = fig.subplots()
-        fig.subplots_adjust(left=0.08, right=0.99, top=0.93, bottom=0.16)
-        j = np.arange(P)
-        ax.step(j, im["bpt"], where="mid", color="#1f3f9f", lw=1.0, label=f"BPT {eq['bpt_spp']} spp")
-        ax.step(j, im["pt"], where="mid", color="#e07010", lw=1.0, label=f"PT {eq['pt_spp']} spp")
-        ax.step(j, im["reference"], where="mid", color="#111111", lw=1.8, label="reference")
-        top = float(np.percentile(np.concatenate([im["bpt"], im["pt"], im["reference"]]), 99.5))
-        ax.set_ylim(0, 1.15 * max(top, float(im["reference"].max())))
-        ax.set_xlim(-0.5, P - 0.5)
-        ax.set_xlabel("pixel", fontsize=10)
-        ax.set_ylabel("W·m⁻¹·rad⁻¹", fontsize=10)
-        ax.grid(True, alpha=0.25)
-        ax.set_facecolor((1, 1, 1))
-        ax.legend(fontsize=9, loc="upper right", frameon=False, ncol=3)
-        img.paste(_mpl_image(fig), (170 + sw + 40, y0 + 4))
-    _paragraph(d, (32, head + len(names) * block_h + 4),
-               "BPT's extra techniques pay where light arrives indirectly (the box lit from its "
-               "ceiling, like Veach's scene): a light path to the ceiling, connected to the camera "
-               "path's first vertex (s = 2), does directly what path tracing must find by a random "
-               "bounce (next-event estimation from the floor meets the lamp's unlit side).  Where "
-               "next-event estimation "
-               "already finds the light (the box as shipped), they cost time and the balance "
-               "heuristic mixes in their noise.  On the pool's caustic neither helps: only s = 0 "
-               "samples it, in both.", font(15), W - 64, fill=(60, 60, 60))
+        _equal_time_block(img, d, data["scenes"][name], images[name], head + bi * block_h, W,
+                          strip_w, block_h)
+    paragraph(d, (32, head + len(names) * block_h + 4),
+              "BPT's extra techniques pay where light arrives indirectly (the box lit from its "
+              "ceiling, like Veach's scene): a light path to the ceiling, connected to the camera "
+              "path's first vertex (s = 2), does directly what path tracing must find by a random "
+              "bounce (next-event estimation from the floor meets the lamp's unlit side).  Where "
+              "next-event estimation "
+              "already finds the light (the box as shipped), they cost time and the balance "
+              "heuristic mixes in their noise.  On the pool's caustic neither helps: only s = 0 "
+              "samples it, in both.", font(15), W - 64, fill=(60, 60, 60))
     return img
+
+
+def _equal_time_block(img, d, sc: dict, im: dict, y0: int, W: int, strip_w: int, block_h: int):
+    """One scene of the equal-time figure: strips, the verdict, and the 1D plot."""
+    eq = sc["equal_time"]
+    P = len(im["reference"])
+    sw = (strip_w // P) * P if P <= strip_w else P
+    white = float(np.percentile(im["reference"], 99)) or 1.0
+    d.text((32, y0), sc["title"], font=font(20, bold=True), fill=INK)
+    rows = [("reference", im["reference"], f"{sc['reference']['spp']} spp BPT"),
+            (f"BPT, {eq['bpt_spp']} spp", im["bpt"],
+             f"{1000 * eq['bpt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['bpt']:.1f} % "
+             f"(over {EQ_SEEDS} seeds: {100 * eq['bpt_rmse']:.1f} %)"),
+            (f"PT, {eq['pt_spp']} spp", im["pt"],
+             f"{1000 * eq['pt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['pt']:.1f} % "
+             f"(over {EQ_SEEDS} seeds: {100 * eq['pt_rmse']:.1f} %)")]
+    for ri, (lab, vals, note) in enumerate(rows):
+        y = y0 + 36 + ri * 58
+        d.text((32, y + 15), lab, font=font(16), fill=INK, anchor="lm")
+        img.paste(strip_image(vals, sw, 30, white), (170, y))
+        d.rectangle((170, y, 170 + sw, y + 30), outline=(180, 180, 176))
+        d.text((170, y + 33), note, font=font(13), fill=MUTED)
+    winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
+    ratio = max(eq["bpt_rmse"], eq["pt_rmse"]) / min(eq["bpt_rmse"], eq["pt_rmse"])
+    if ratio < 1.25:
+        msg = f"a draw: RMSEs within {100 * (ratio - 1):.0f} % of each other"
+        color = INK
+    else:
+        msg = (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
+               f"less time to the same error")
+        color = GOOD if winner == "BPT" else WARN
+    yt = paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
+                   fill=color)
+    paragraph(d, (32, yt + 2),
+              f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT time / BPT time = {eq['time_ratio']:.2f} "
+              f"(CPU time: {eq['cpu_seconds']['ratio']:.2f});  "
+              f"BPT with the power heuristic, {eq['bpt_spp']} spp: RMSE "
+              f"{100 * eq['bpt_power_rmse']:.1f} %", font(13), 170 + sw - 32, fill=MUTED)
+    img.paste(_equal_time_plot(im, eq, (W - (170 + sw + 60), block_h - 20)), (170 + sw + 40, y0 + 4))
+
+
+def _equal_time_plot(im: dict, eq: dict, size) -> Image.Image:
+    """The same pixels as numbers: BPT, PT and the reference over the image."""
+    P = len(im["reference"])
+    fig = mpl_figure(size)
+    ax = fig.subplots()
+    fig.subplots_adjust(left=0.08, right=0.99, top=0.93, bottom=0.16)
+    j = np.arange(P)
+    ax.step(j, im["bpt"], where="mid", color="#1f3f9f", lw=1.0, label=f"BPT {eq['bpt_spp']} spp")
+    ax.step(j, im["pt"], where="mid", color="#e07010", lw=1.0, label=f"PT {eq['pt_spp']} spp")
+    ax.step(j, im["reference"], where="mid", color="#111111", lw=1.8, label="reference")
+    top = float(np.percentile(np.concatenate([im["bpt"], im["pt"], im["reference"]]), 99.5))
+    ax.set_ylim(0, 1.15 * max(top, float(im["reference"].max())))
+    ax.set_xlim(-0.5, P - 0.5)
+    ax.set_xlabel("pixel", fontsize=10)
+    ax.set_ylabel("W·m⁻¹·rad⁻¹", fontsize=10)
+    ax.grid(True, alpha=0.25)
+    ax.set_facecolor((1, 1, 1))
+    ax.legend(fontsize=9, loc="upper right", frameon=False, ncol=3)
+    return mpl_image(fig)
 
 
 def _table_rows(data):
@@ -720,14 +714,14 @@ def table_figure(data: dict) -> Image.Image:
     img = Image.new("RGB", (W, H), BACKGROUND)
     d = ImageDraw.Draw(img)
     d.text((32, 16), "Time to reach 1 % relative RMSE (extrapolated)", font=font(26, bold=True), fill=INK)
-    _paragraph(d, (32, 56), "Extrapolated from the fit RMSE = c/√t to the measured points at ≥ "
-               f"{FIT_MIN_SPP} spp (the dotted lines of speed_convergence_*.png): t₁ % = (c / 0.01)², "
-               "and likewise in samples per pixel.  "
-               "Wall-clock seconds of one render at "
-               f"{data['timing_threads']} thread, warm kernels, {MAX_LENGTH}-bounce images of "
-               f"{data['scenes'][names[0]]['pixels']} pixels.  Bold: the fastest of its group.  "
-               "“never”: the error stops falling (the method cannot sample part of the image).  "
-               "“—”: cannot sample any path of that length here.", font(15), W - 64, fill=(70, 70, 70))
+    paragraph(d, (32, 56), "Extrapolated from the fit RMSE = c/√t to the measured points at ≥ "
+              f"{FIT_MIN_SPP} spp (the dotted lines of speed_convergence_*.png): t₁ % = (c / 0.01)², "
+              "and likewise in samples per pixel.  "
+              "Wall-clock seconds of one render at "
+              f"{data['timing_threads']} thread, warm kernels, {MAX_LENGTH}-bounce images of "
+              f"{data['scenes'][names[0]]['pixels']} pixels.  Bold: the fastest of its group.  "
+              "“never”: the error stops falling (the method cannot sample part of the image).  "
+              "“—”: cannot sample any path of that length here.", font(15), W - 64, fill=(70, 70, 70))
     y = 150
     for ci, n in enumerate(names):
         x = 32 + label_w + ci * col_w
@@ -766,8 +760,8 @@ def table_figure(data: dict) -> Image.Image:
     eqs = [(data["scenes"][n]["title"], data["scenes"][n]["equal_time"]) for n in names]
     lines = [f"{t}: BPT {e['bpt_spp']} spp ≡ PT {e['pt_spp']} spp in time "
              f"(RMSE {100 * e['bpt_rmse']:.1f} % vs {100 * e['pt_rmse']:.1f} %)" for t, e in eqs]
-    y = _paragraph(d, (32, y), "Equal time (speed_equal_time.png):  " + ";  ".join(lines) + ".",
-                   font(15), W - 64, fill=(60, 60, 60))
+    y = paragraph(d, (32, y), "Equal time (speed_equal_time.png):  " + ";  ".join(lines) + ".",
+                  font(15), W - 64, fill=(60, 60, 60))
     return img
 
 
@@ -789,6 +783,6 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
     p = out / "speed_time_to_1pct.png"
     table_figure(data).save(p)
     files.append(str(p))
-    return {"files": files, "data": _jsonable(data)}
+    return {"files": files, "data": jsonable(data)}
 
 

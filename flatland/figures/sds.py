@@ -45,9 +45,13 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from .output import BACKGROUND, INK, MUTED, font, srgb
-from .scene import Camera, PointLight, Scene, compile_scene
-from .output import jsonable as _jsonable, paragraph as _paragraph
+from ..output import technique_label
+from ..scene import Camera, PointLight, Scene, compile_scene
+from . import draw as dr
+from .draw import vertex_name
+from .gallery import jsonable
+from .page import BACKGROUND, INK, MUTED, WARN, font, mpl_figure, mpl_image, paragraph
+from .strips import hatch_box, strip_image
 
 #: the length of L S D S E: x_0 (light) x_1 (water) x_2 (bottom) x_3 (water) x_4 (eye)
 CAUSTIC_LENGTH = 4
@@ -55,7 +59,6 @@ CAUSTIC_LENGTH = 4
 CHECK_LENGTHS = (3, 4, 5, 6)
 #: the size sweeps (log-spaced, largest first)
 SIZE_RANGE = (0.2, 0.0005)
-LAMP_NAME = "lamp"
 
 
 # =====================================================================================
@@ -64,7 +67,7 @@ LAMP_NAME = "lamp"
 
 def pool_scene() -> Scene:
     """The built-in pool (segment lamp of length 0.02, pinhole camera)."""
-    from .scenefile import load_scene
+    from ..scene import load_scene
     return load_scene("pool")
 
 
@@ -138,7 +141,7 @@ def size_grid(n: int) -> np.ndarray:
 
 def cast(sd, origins, directions):
     """Closest hits (t, segment) of rays o + t·d (unit d) by kernels.geometry.intersect."""
-    from .kernels.geometry import intersect_many
+    from ..kernels.geometry import intersect_many
     o = np.ascontiguousarray(np.broadcast_to(origins, np.shape(directions)), dtype=np.float64)
     d = np.ascontiguousarray(directions, dtype=np.float64)
     t = np.empty(len(d))
@@ -321,13 +324,6 @@ def bottom_irradiance(scene: Scene, n_rays: int = 40001, bins: int = 240, smooth
     return edges, hist
 
 
-def pixel_of_direction(camera: Camera, w) -> float:
-    """Continuous pixel coordinate of the pinhole ray direction w (pixel j covers [j, j+1))."""
-    w = np.asarray(w, float)
-    u = (w @ camera.right) / (w @ camera.direction)
-    return float((u + camera.tan_half) / camera.pixel_width)
-
-
 def bottom_points(scene: Scene, pixels) -> np.ndarray:
     """Where the pinhole rays through the centres of ``pixels`` meet the bottom (x, NaN if not)."""
     cam = scene.camera
@@ -436,7 +432,7 @@ def caustic_path(scene: Scene, pixel: int | None = None, n_angles: int = 20001) 
 # =====================================================================================
 
 def _warm():
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     sc = with_point_light(pool_scene()).with_camera(pixels=4)
     render_bpt(sc, 1, 2, spp=1, seed=0)
 
@@ -451,7 +447,7 @@ def zero_check(scene: Scene, spp: int, seed: int, mask: np.ndarray, lengths=CHEC
     area light and t = 0 without a lens; the connections are zeroed path by path, by
     the delta flags of their end points), plus ``result``, the render itself.
     """
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     t0 = time.perf_counter()
     r = render_bpt(scene, 1, max(lengths), spp=spp, seed=seed)
     out = {"spp": spp, "seed": seed, "seconds": time.perf_counter() - t0, "lengths": {}}
@@ -505,7 +501,7 @@ def sweep(kind: str, sizes, spp, seeds, mask: np.ndarray, base: Scene | None = N
       technique over the caustic pixels (exactly 0) and the relative variance of
       the combined image per pixel sample.
     """
-    from .render import render_techniques
+    from ..integrators.bpt import render_techniques
     base = pool_scene() if base is None else base
     sizes = [float(x) for x in sizes]
     per_size = lambda v: [int(v)] * len(sizes) if np.ndim(v) == 0 else [int(x) for x in v]
@@ -631,7 +627,7 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
     constructed L S D S E path) and ``seconds``.  ``_results`` holds render results
     for the figures (not data: :func:`write` drops it).
     """
-    from .render import render_techniques
+    from ..integrators.bpt import render_techniques
     cfg = SETTINGS[bool(quick)]
     t_start = time.perf_counter()
     _warm()
@@ -659,7 +655,7 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
 
     # images for the figures: the shipped lamp (0.02) and a thin lens, every technique,
     # and the remaining technique alone at a few sizes, all at one spp
-    from .render import render_bpt
+    from ..integrators.bpt import render_bpt
     n = cfg["strip_spp"]
     bpt_lamp = render_bpt(base, 1, max(CHECK_LENGTHS), spp=n, seed=seed + 7)
     bpt_lens = render_bpt(with_thin_lens(pl, 0.02, focus), 1, max(CHECK_LENGTHS), spp=n,
@@ -697,12 +693,8 @@ def compute(quick: bool = True, seed: int = 0) -> dict:
 # drawing
 # =====================================================================================
 
-WARN = (196, 40, 40)            # an impossible connection
 CAUSTIC = (236, 150, 30)        # the caustic pixels' marker
 SPECULAR = (60, 140, 210)
-GRID = (205, 205, 200)
-
-
 
 
 def _runs(mask) -> list[tuple[int, int]]:
@@ -712,43 +704,15 @@ def _runs(mask) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
-def _strip_image(values, w, h, white) -> Image.Image:
-    v = srgb(np.asarray(values, float) / (white if white > 0 else 1.0))
-    row = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB")
-    return row.resize((w, h), Image.NEAREST)
-
-
-def _hatch(img, box, text=None, f=None):
-    x0, y0, x1, y1 = (int(v) for v in box)
-    yy, xx = np.mgrid[0:y1 - y0, 0:x1 - x0]
-    hatch = np.where((xx + yy) % 10 < 2, 196, 228).astype(np.uint8)
-    img.paste(Image.fromarray(hatch).convert("RGB"), (x0, y0))
-    if text:
-        ImageDraw.Draw(img).text(((x0 + x1) / 2, (y0 + y1) / 2), text, font=f or font(13),
-                                 fill=MUTED, anchor="mm", stroke_width=3,
-                                 stroke_fill=(228, 228, 228))
-
-
 def _caustic_bar(draw, x0, y, w, mask, h=5):
     P = len(mask)
     for a, b in _runs(mask):
         draw.rectangle((x0 + a * w / P, y, x0 + b * w / P - 1, y + h - 1), fill=CAUSTIC)
 
 
-def _mpl_image(fig) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-
-
 def _num(v, fmt=".2f") -> str:
     """A number with a proper minus sign."""
     return format(v, fmt).replace("-", "−")
-
-
-def _x(i) -> str:
-    return "x" + str(i).translate(str.maketrans("0123456789", "₀₁₂₃₄₅₆₇₈₉"))
 
 
 #: why each technique of L S D S E fails (point light, pinhole): (s, short, reason)
@@ -766,34 +730,50 @@ def technique_reasons(k: int = CAUSTIC_LENGTH) -> list[tuple[int, str, str]]:
         else:
             a, b = s - 1, s
             spec = [i for i in (a, b) if kinds[i] == "S"]
-            which = " and ".join(_x(i) for i in spec)
+            which = " and ".join(vertex_name(i) for i in spec)
             name = {1: "next event", k: "light tracing"}.get(s, "connection")
             out.append((s, f"s = {s}, t = {t}  ({name})",
-                        f"connects {_x(a)}–{_x(b)}: {which} is on the water, specular"))
+                        f"connects {vertex_name(a)}–{vertex_name(b)}: {which} is on the water, specular"))
     return out
 
 
 def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     """The slide: the pool, the point light, the pinhole and one L S D S E path."""
-    from . import draw as dr
-    base = pool_scene()
-    pl = with_point_light(base)
+    pl = with_point_light(pool_scene())
     sd = compile_scene(pl)
     W, H = size
     panel_w = 600
     view = (-1.02, -0.92, 1.02, 0.97)
     canvas, tf = dr.draw_scene(pl, size=(W - panel_w, H), view=view, wedge_length=0.32)
-    C = tf.canvas
-    px = tf.px
+    _tint_water(canvas, tf, pl)
+    _draw_light_fan(canvas, tf, pl, sd)
+    _draw_caustic_band(canvas, tf, pl)
+    _draw_caustic_path(canvas, tf, data)
+    _draw_scene_notes(ImageDraw.Draw(canvas), tf, np.asarray(pl.lights[0].position, float))
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    img.paste(dr.finish(canvas, tf), (0, 0))
+    _explain_path(ImageDraw.Draw(img), data, W - panel_w + 10, panel_w)
+    return img
 
-    # the water, tinted
+
+def _overlay(canvas) -> tuple[Image.Image, ImageDraw.ImageDraw]:
+    """A transparent layer the size of the canvas, and a pen on it."""
+    layer = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
+    return layer, ImageDraw.Draw(layer)
+
+
+def _tint_water(canvas, tf, pl: Scene):
+    """The water, tinted light blue (from its surface down to the pool's bottom)."""
     water = next(sh for sh in pl.shapes if pl.materials[sh.materials[0]].type == "dielectric")
     poly = np.vstack([water.points, [[-0.6, -0.8], [0.6, -0.8]]])
-    layer = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    ImageDraw.Draw(layer).polygon([tuple(p) for p in C(poly)], fill=(120, 180, 230, 46))
+    layer, d = _overlay(canvas)
+    d.polygon([tuple(p) for p in tf.canvas(poly)], fill=(120, 180, 230, 46))
     canvas.alpha_composite(layer)
 
-    # a fan of light rays refracted by the waves: they bunch up into caustics on the bottom
+
+def _draw_light_fan(canvas, tf, pl: Scene, sd):
+    """A fan of light rays refracted by the waves: they bunch up into caustics on the bottom."""
+    C, px = tf.canvas, tf.px
     L = np.asarray(pl.lights[0].position, float)
     th = np.linspace(math.atan2(-0.13 - L[1], -0.6 - L[0]), math.atan2(-0.13 - L[1], 0.6 - L[0]), 121)
     d = np.stack([np.cos(th), np.sin(th)], axis=1)
@@ -806,16 +786,18 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
     t2, s2 = cast(sd, x1, refr)
     ok &= s2 >= 0
     x2 = x1 + np.where(ok, t2, 0)[:, None] * refr
-    fan = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    fd = ImageDraw.Draw(fan)
+    fan, fd = _overlay(canvas)
     for i in np.flatnonzero(ok):
         fd.line([tuple(C(L)), tuple(C(x1[i]))], fill=dr.EMITTER_EDGE + (38,), width=round(px(1)))
         fd.line([tuple(C(x1[i])), tuple(C(x2[i]))], fill=dr.EMITTER_EDGE + (70,), width=round(px(1)))
     canvas.alpha_composite(fan)
-    # the caustic: the irradiance on the bottom, as an orange band whose opacity follows it
+
+
+def _draw_caustic_band(canvas, tf, pl: Scene):
+    """The caustic: the irradiance on the bottom, as an orange band whose opacity follows it."""
+    C, px = tf.canvas, tf.px
     edges, hist = bottom_irradiance(pl)
-    glow = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    gd = ImageDraw.Draw(glow)
+    glow, gd = _overlay(canvas)
     top = hist.max() if hist.max() > 0 else 1.0
     for i, hv in enumerate(hist):
         a_ = C((edges[i], -0.8))
@@ -823,26 +805,31 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
         gd.rectangle([a_[0], a_[1] - px(22), b_[0], a_[1] - px(2.5)],
                      fill=(255, 150, 20, int(235 * min(1.0, hv / top) ** 0.8)))
     canvas.alpha_composite(glow)
-    draw = ImageDraw.Draw(canvas)
 
-    # the path, and the other refraction paths from the light onto x_2: a caustic is
-    # where several of them meet
+
+def _draw_caustic_path(canvas, tf, data: dict):
+    """The L S D S E path, and the other refraction paths from the light onto x_2 (a
+    caustic is where several of them meet); every edge crossed out, the vertices named."""
+    C, px = tf.canvas, tf.px
     P = np.asarray(data["path"]["points"], float)
-    cand = Image.new("RGBA", canvas.size, (0, 0, 0, 0))
-    cd_ = ImageDraw.Draw(cand)
+    cand, cd_ = _overlay(canvas)
     for q in np.asarray(data["path"]["x1_candidates"], float):
         cd_.line([tuple(C(P[0])), tuple(C(q)), tuple(C(P[2]))], fill=dr.LIGHT_PATH + (110,),
                  width=round(px(1.4)))
     canvas.alpha_composite(cand)
     draw = ImageDraw.Draw(canvas)
-    kinds = ["L", "S", "D", "S", "E"]
     PC = C(P)
     for i in range(4):
         color = dr.LIGHT_PATH if i < 2 else dr.CAMERA_PATH
         draw.line([tuple(PC[i]), tuple(PC[i + 1])], fill=color, width=round(px(3.2)))
-    # impossible connections: a red cross on each edge, with the technique
+    _cross_out_connections(draw, tf, PC)
+    _draw_path_vertices(draw, tf, PC)
+
+
+def _cross_out_connections(draw, tf, PC):
+    """Impossible connections: a red cross on each edge of the path, with the technique."""
+    px = tf.px
     f_badge = font(round(px(15)), bold=True)
-    f_lab = font(round(px(17)), bold=True)
     badge_at = [0.45, 0.5, 0.55, 0.62]
     for i in range(4):
         c = PC[i] + badge_at[i] * (PC[i + 1] - PC[i])
@@ -860,18 +847,29 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
         lab = c + n * px(24)
         draw.text(tuple(lab), f"s = {i + 1}", font=f_badge, fill=WARN, anchor="lm",
                   stroke_width=round(px(3)), stroke_fill=BACKGROUND)
-    # vertices
+
+
+def _draw_path_vertices(draw, tf, PC):
+    """The inner vertices (white: specular, grey: diffuse) and every vertex's name and kind."""
+    px = tf.px
+    kinds = ["L", "S", "D", "S", "E"]
     for i in (1, 2, 3):
         c = PC[i]
         r = px(6.5 if i != 2 else 5)
         fill = (255, 255, 255) if kinds[i] == "S" else dr.DIFFUSE
         draw.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=fill,
                      outline=SPECULAR if kinds[i] == "S" else INK, width=round(px(2.4)))
+    f_lab = font(round(px(17)), bold=True)
     offs = {0: (28, -4), 1: (-4, -30), 2: (-40, -24), 3: (-30, -24), 4: (30, -14)}
     for i in range(5):
         c = PC[i] + px(np.array(offs[i], float))
-        draw.text(tuple(c), f"{_x(i)} {kinds[i]}", font=f_lab, fill=INK, anchor="mm",
+        draw.text(tuple(c), f"{vertex_name(i)} {kinds[i]}", font=f_lab, fill=INK, anchor="mm",
                   stroke_width=round(px(3)), stroke_fill=BACKGROUND)
+
+
+def _draw_scene_notes(draw, tf, L):
+    """Why s = 0 and t = 0 fail, beside the light and the camera; the surfaces named."""
+    C, px = tf.canvas, tf.px
     f_note = font(round(px(15)))
     note0 = C(L) + px(np.array([24, 20.0]))
     draw.text(tuple(note0), "s = 0: a camera path cannot hit a point light", font=f_note,
@@ -884,24 +882,22 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
               font=f_small, fill=MUTED, anchor="mt")
     draw.text(tuple(C((0.61, -0.135)) + px(np.array([6, 0.0]))), "water (S)", font=f_small,
               fill=SPECULAR, anchor="lm")
-    scene_img = dr.finish(canvas, tf)
 
-    img = Image.new("RGB", (W, H), BACKGROUND)
-    img.paste(scene_img, (0, 0))
-    dd = ImageDraw.Draw(img)
-    x0 = W - panel_w + 10
+
+def _explain_path(dd, data: dict, x0: int, panel_w: int):
+    """The text panel beside the diagram: why each technique fails, and what was measured."""
     y = 30
     dd.text((x0, y), "L S D S E: no technique samples it", font=font(28, bold=True), fill=INK)
     y += 50
-    y = _paragraph(dd, (x0, y), "A pool (diffuse bottom D, water surface S), a point light L "
-                   "and a pinhole camera E.  A technique (s, t) joins s light-path vertices to "
-                   "t camera-path vertices by one connection edge, which needs a smooth vertex "
-                   "at both ends.  On this path every edge has a specular vertex at one end, "
-                   "and neither end can be hit:", font(17), panel_w - 40, fill=(60, 60, 60))
+    y = paragraph(dd, (x0, y), "A pool (diffuse bottom D, water surface S), a point light L "
+                  "and a pinhole camera E.  A technique (s, t) joins s light-path vertices to "
+                  "t camera-path vertices by one connection edge, which needs a smooth vertex "
+                  "at both ends.  On this path every edge has a specular vertex at one end, "
+                  "and neither end can be hit:", font(17), panel_w - 40, fill=(60, 60, 60))
     y += 4
-    y = _paragraph(dd, (x0, y), "Orange: the path's light half x₀ x₁ x₂; blue: its camera half "
-                   "x₂ x₃ x₄.  They meet at x₂ but nothing can join them:", font(17),
-                   panel_w - 40, fill=(60, 60, 60))
+    y = paragraph(dd, (x0, y), "Orange: the path's light half x₀ x₁ x₂; blue: its camera half "
+                  "x₂ x₃ x₄.  They meet at x₂ but nothing can join them:", font(17),
+                  panel_w - 40, fill=(60, 60, 60))
     y += 12
     f_row, f_why = font(17, bold=True), font(16)
     for s, short, why in technique_reasons():
@@ -910,7 +906,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
         dd.line([(c[0] - 4.5, c[1] - 4.5), (c[0] + 4.5, c[1] + 4.5)], fill=WARN, width=3)
         dd.line([(c[0] - 4.5, c[1] + 4.5), (c[0] + 4.5, c[1] - 4.5)], fill=WARN, width=3)
         dd.text((x0 + 30, y), short, font=f_row, fill=INK)
-        y = _paragraph(dd, (x0 + 30, y + 23), why, f_why, panel_w - 70, fill=(70, 70, 70))
+        y = paragraph(dd, (x0 + 30, y + 23), why, f_why, panel_w - 70, fill=(70, 70, 70))
         y += 8
     y += 8
     n_px = len(data["caustic_pixels"])
@@ -918,7 +914,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
            f"pixels every technique's estimate, weighted or not, and the MIS image are exactly 0 "
            f"(largest |value|: {data['max_abs_caustic']:g}).  The caustic is not noisy: it is "
            f"missing.")
-    y = _paragraph(dd, (x0, y), msg, font(17, bold=True), panel_w - 40, fill=WARN)
+    y = paragraph(dd, (x0, y), msg, font(17, bold=True), panel_w - 40, fill=WARN)
     y += 10
     ls, lens = data["light_slope"], data["lens_slope"]
     msg = (f"Give the light a length ℓ and s = 0 alone is left, its relative variance "
@@ -926,8 +922,7 @@ def path_figure(data: dict, size=(1560, 860)) -> Image.Image:
            f"alone is left, ∝ 1/a (exponent {_num(lens['slope'])}).  The thin orange lines: the "
            f"{len(data['path']['x1_candidates'])} refraction paths from the light that land on "
            f"x₂, focused there by the waves.  See sds_variance.png.")
-    _paragraph(dd, (x0, y), msg, font(16), panel_w - 40, fill=(70, 70, 70))
-    return img
+    paragraph(dd, (x0, y), msg, font(16), panel_w - 40, fill=(70, 70, 70))
 
 
 def zero_figure(data: dict, results: dict) -> Image.Image:
@@ -950,67 +945,90 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
     H = head_top + 70 + len(rows) * row_h + 150
     img = Image.new("RGB", (W, H), BACKGROUND)
     d = ImageDraw.Draw(img)
+    _zero_header(d, data, int(mask.sum()), W)
+    for ri, row in enumerate(rows):
+        y = head_top + 60 + ri * row_h
+        d.text((32, y + sh / 2), _zero_row_label(row), font=font(16), fill=INK, anchor="lm")
+    for ci, (title, bpt, key) in enumerate(cols):
+        x = 32 + label_w + ci * (cw + gap_x)
+        _zero_column(img, d, (x, head_top), title, bpt, key, rows, row_h, (cw, sh), mask)
+    _zero_footer(d, data, head_top + 60 + len(rows) * row_h + 6, W)
+    return img
+
+
+def _zero_header(d, data: dict, n_caustic: int, W: int):
+    """The zero figure's title and what its rows and columns are."""
     d.text((32, 18), "The pool's caustic (L S D S E), technique by technique: under a point "
            "light and a pinhole, all exactly zero", font=font(24, bold=True), fill=INK)
     spp_z, spp_s = data["zero"]["spp"], data["strip_spp"]
-    _paragraph(d, (32, 58), f"Length-4 images, one row per technique s (t = 5 − s), each on its own "
-               f"(unweighted); the last row is their MIS combination (balance heuristic), the "
-               f"first the whole BPT image (lengths 1 … 6).  Orange bars: the {mask.sum()} "
-               f"caustic pixels, where the camera sees the pool bottom through the water and every "
-               f"length-4 path is L S D S E.  Point light: the lamp's power, 2πI = Φ = "
-               f"{data['lamp_power']:.3g} W (half of it upward).  {spp_z} spp (first column), "
-               f"{spp_s} spp (others).  Each column has one exposure for its k = 4 rows (W·m⁻¹·rad⁻¹, "
-               f"sRGB), so what a technique does elsewhere shows.",
-               font(16), W - 64, fill=(70, 70, 70))
-    f_head, f_lab, f_note, f_sub = font(18, bold=True), font(16), font(13), font(13)
-    for ci, (title, bpt, key) in enumerate(cols):
-        x = 32 + label_w + ci * (cw + gap_x)
-        r4 = bpt.by_length(CAUSTIC_LENGTH)
-        white_all = float(np.percentile(bpt.image, 99)) or 1.0
-        k4 = [r4.unweighted[i] for i in range(S) if r4.can_sample[i]] + [r4.image]
-        pos = np.concatenate(k4)
-        pos = pos[pos > 0]
-        white_k4 = float(np.percentile(pos, 99)) if pos.size else 1.0
-        d.text((x, head_top), title, font=f_head, fill=INK)
-        d.text((x, head_top + 26), f"white: {white_all:.3g} (first row), {white_k4:.3g} (k = 4 rows)",
-               font=f_sub, fill=MUTED)
-        for ri, row in enumerate(rows):
-            y = head_top + 60 + ri * row_h
-            if ci == 0:
-                if row == "all":
-                    lab = "BPT image, all lengths"
-                elif row == "mis":
-                    lab = "k = 4, MIS combined"
-                else:
-                    from .output import technique_label
-                    lab = "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
-                d.text((32, y + sh / 2), lab, font=f_lab, fill=INK, anchor="lm")
-            _caustic_bar(d, x, y - 7, cw, mask)
-            if row == "all":
-                vals, able = bpt.image, True
-            elif row == "mis":
-                vals, able = r4.image, True
-            else:
-                vals, able = r4.unweighted[row], bool(r4.can_sample[row])
-            box = (x, y, x + cw, y + sh)
-            if not able:
-                why = "no point light to hit" if row == 0 and key != "lamp" else "no lens to hit"
-                _hatch(img, box, "cannot sample: " + why, f_note)
-                d.rectangle(box, outline=(180, 180, 176))
-                continue
-            img.paste(_strip_image(vals, cw, sh, white_all if row == "all" else white_k4), (x, y))
+    paragraph(d, (32, 58), f"Length-4 images, one row per technique s (t = 5 − s), each on its own "
+              f"(unweighted); the last row is their MIS combination (balance heuristic), the "
+              f"first the whole BPT image (lengths 1 … 6).  Orange bars: the {n_caustic} "
+              f"caustic pixels, where the camera sees the pool bottom through the water and every "
+              f"length-4 path is L S D S E.  Point light: the lamp's power, 2πI = Φ = "
+              f"{data['lamp_power']:.3g} W (half of it upward).  {spp_z} spp (first column), "
+              f"{spp_s} spp (others).  Each column has one exposure for its k = 4 rows (W·m⁻¹·rad⁻¹, "
+              f"sRGB), so what a technique does elsewhere shows.",
+              font(16), W - 64, fill=(70, 70, 70))
+
+
+def _zero_row_label(row) -> str:
+    """The label of a row of the zero figure: "all" (the BPT image), "mis", or technique s."""
+    if row == "all":
+        return "BPT image, all lengths"
+    if row == "mis":
+        return "k = 4, MIS combined"
+    return "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
+
+
+def _zero_column(img, d, xy, title: str, bpt, key: str, rows, row_h: int, size, mask):
+    """One pool of the zero figure: its exposures, then one strip per row with the value
+    over the caustic pixels (hatched where the technique cannot sample the scene)."""
+    x, head_top = xy
+    cw, sh = size
+    S = CAUSTIC_LENGTH + 2
+    f_note = font(13)
+    r4 = bpt.by_length(CAUSTIC_LENGTH)
+    white_all = float(np.percentile(bpt.image, 99)) or 1.0
+    k4 = [r4.unweighted[i] for i in range(S) if r4.can_sample[i]] + [r4.image]
+    pos = np.concatenate(k4)
+    pos = pos[pos > 0]
+    white_k4 = float(np.percentile(pos, 99)) if pos.size else 1.0
+    d.text((x, head_top), title, font=font(18, bold=True), fill=INK)
+    d.text((x, head_top + 26), f"white: {white_all:.3g} (first row), {white_k4:.3g} (k = 4 rows)",
+           font=font(13), fill=MUTED)
+    for ri, row in enumerate(rows):
+        y = head_top + 60 + ri * row_h
+        _caustic_bar(d, x, y - 7, cw, mask)
+        if row == "all":
+            vals, able = bpt.image, True
+        elif row == "mis":
+            vals, able = r4.image, True
+        else:
+            vals, able = r4.unweighted[row], bool(r4.can_sample[row])
+        box = (x, y, x + cw, y + sh)
+        if not able:
+            why = "no point light to hit" if row == 0 and key != "lamp" else "no lens to hit"
+            hatch_box(img, box, "cannot sample: " + why, f_note)
             d.rectangle(box, outline=(180, 180, 176))
-            vm = np.asarray(vals)[mask]
-            if row == "all":
-                note = f"caustic pixels: mean {vm.mean():.3g}"
-            elif np.all(vm == 0):
-                note = "caustic pixels: exactly 0"
-            else:
-                note = f"caustic pixels: mean {vm.mean():.3g}"
-            color = WARN if (row != "all" and np.all(vm == 0)) else MUTED
-            if key == "point" and row != "all":
-                color = WARN
-            d.text((x, y + sh + 3), note, font=f_note, fill=color)
+            continue
+        img.paste(strip_image(vals, cw, sh, white_all if row == "all" else white_k4), (x, y))
+        d.rectangle(box, outline=(180, 180, 176))
+        vm = np.asarray(vals)[mask]
+        if row == "all":
+            note = f"caustic pixels: mean {vm.mean():.3g}"
+        elif np.all(vm == 0):
+            note = "caustic pixels: exactly 0"
+        else:
+            note = f"caustic pixels: mean {vm.mean():.3g}"
+        color = WARN if (row != "all" and np.all(vm == 0)) else MUTED
+        if key == "point" and row != "all":
+            color = WARN
+        d.text((x, y + sh + 3), note, font=f_note, fill=color)
+
+
+def _zero_footer(d, data: dict, y: int, W: int):
+    """Below the zero figure: the caustic pixels' legend and what the rows show."""
     longer = ""
     zl = data["zero"]["lengths"]
     ks = [k for k in sorted(zl, key=int) if int(k) > CAUSTIC_LENGTH]
@@ -1020,28 +1038,40 @@ def zero_figure(data: dict, results: dict) -> Image.Image:
                   f"value there, {vals}): L D S D S E (a wall above the water line, water, bottom, "
                   f"water) and L S D D S E (water, bottom, a wall under water) have an L–D or D–D edge to connect along — hence the dim bottom "
                   f"in the first row.  Only the caustic itself, L S D S E, is lost.")
-    y = head_top + 60 + len(rows) * row_h + 6
+    f_note = font(13)
     d.rectangle((32, y + 4, 60, y + 9), fill=CAUSTIC)
-    y = _paragraph(d, (70, y - 2), "caustic pixels (found by casting the camera's rays: they "
-                   "hit the water, refract to the bottom, and their reflection leaves the scene)",
-                   f_note, W - 120, fill=MUTED)
-    _paragraph(d, (32, y + 8), "Point light + pinhole: s = 1 … 4 each need a connection at a "
-               "smooth vertex; along L S D S E every edge touches the water (specular), so every "
-               "one of them is exactly 0 there — and so is the MIS image.  A lamp of finite size "
-               "leaves s = 0 alone (the camera path hits the lamp by chance); a lens leaves t = 0 "
-               "alone (the light path hits the lens by chance).  Outside the caustic pixels the "
-               "other techniques are at work (the ground and the walls)." + longer,
-               font(15), W - 64, fill=(60, 60, 60))
-    return img
+    y = paragraph(d, (70, y - 2), "caustic pixels (found by casting the camera's rays: they "
+                  "hit the water, refract to the bottom, and their reflection leaves the scene)",
+                  f_note, W - 120, fill=MUTED)
+    paragraph(d, (32, y + 8), "Point light + pinhole: s = 1 … 4 each need a connection at a "
+              "smooth vertex; along L S D S E every edge touches the water (specular), so every "
+              "one of them is exactly 0 there — and so is the MIS image.  A lamp of finite size "
+              "leaves s = 0 alone (the camera path hits the lamp by chance); a lens leaves t = 0 "
+              "alone (the light path hits the lens by chance).  Outside the caustic pixels the "
+              "other techniques are at work (the ground and the walls)." + longer,
+              font(15), W - 64, fill=(60, 60, 60))
 
 
 def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image:
     """Relative variance against the light's length and the aperture, log-log, with strips."""
-    from matplotlib.figure import Figure
     W, H = size
     plot_h = 600
     H = plot_h + 370
-    fig = Figure(figsize=(W / 100, plot_h / 100), dpi=100, facecolor=np.array(BACKGROUND) / 255)
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    img.paste(_variance_plots(data, W, plot_h), (0, 0))
+    d = ImageDraw.Draw(img)
+    P = data["pixels"]
+    mask = np.zeros(P, bool)
+    mask[data["caustic_pixels"]] = True
+    y0 = plot_h + 10
+    _remaining_technique_strips(img, d, data, results, mask, y0, W)
+    _variance_caption(d, data, mask, y0 + 66 + 3 * 62 + 6, W)
+    return img
+
+
+def _variance_plots(data: dict, W: int, plot_h: int) -> Image.Image:
+    """The two log-log plots: relative variance against ℓ (light) and against a (lens)."""
+    fig = mpl_figure((W, plot_h))
     axes = fig.subplots(1, 2)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.86, bottom=0.12, wspace=0.22)
     for ax, key, slope_key, xl, tech, other in (
@@ -1049,54 +1079,56 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
              "s = 0 alone (camera path hits the light)", "s = 1 … 4: exactly 0 (connections at S)\nt = 0: no lens"),
             (axes[1], "lens_sweep", "lens_slope", "lens aperture a (point light)",
              "t = 0 alone (light path hits the lens)\nper light sub-path", "s = 1 … 4: exactly 0 (connections at S)\ns = 0: point light")):
-        sw = data[key]
-        x = np.asarray(sw["sizes"])
-        y = np.asarray(sw["relvar_mean"])
-        e = np.asarray(sw["relvar_se"])
-        ax.errorbar(x, y, yerr=2 * np.nan_to_num(e), fmt="o", ms=7, color="#2266c4", capsize=3,
-                    label=tech, zorder=3)
-        fit = data[slope_key]
-        xx = np.geomspace(x.min(), x.max(), 50)
-        sym = "ℓ" if key == "light_sweep" else "a"
-        ax.plot(xx, np.exp(fit["intercept"]) * xx ** fit["slope"], "-", color="#2266c4", lw=1.2,
-                alpha=0.7, label=f"least-squares fit: ∝ {sym} to the power "
-                                 f"{_num(fit['slope'])} ± {fit['slope_se']:.2f}")
-        yi = np.asarray(sw["check_image_relvar"])
-        ax.plot(x, yi, "s", mfc="none", ms=9, mew=1.6, color="#c44e22",
-                label="BPT, all techniques, MIS image\nper pixel sample")
-        if key == "lens_sweep":
-            ax.plot(xx, np.exp(data["lens_slope_image"]["intercept"]) * xx ** fit["slope"], ":",
-                    color="#c44e22", lw=1.0, alpha=0.7)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xticks(x)
-        ax.set_xticklabels([f"{v:.2g}" for v in x], fontsize=9)
-        ax.minorticks_off()
-        ax.invert_xaxis()
-        ax.set_xlabel(xl + "  →  smaller", fontsize=12)
-        ax.set_ylabel("relative variance per sample, caustic pixels", fontsize=11)
-        ax.grid(True, which="both", alpha=0.25)
-        h, lab = ax.get_legend_handles_labels()
-        order = [lab.index(tech), lab.index(next(l for l in lab if l.startswith("least"))),
-                 lab.index(next(l for l in lab if l.startswith("BPT")))]
-        ax.legend([h[i] for i in order], [lab[i] for i in order], fontsize=10, loc="upper left",
-                  frameon=False)
-        ax.text(0.98, 0.04, other, transform=ax.transAxes, ha="right", va="bottom", fontsize=10,
-                color="#7a2020")
-        ax.set_facecolor((1, 1, 1))
+        _plot_sweep(ax, data, key, slope_key, xl, tech, other)
     axes[0].set_title("segment light of length ℓ, pinhole camera", fontsize=13)
     axes[1].set_title("thin lens of aperture a (focused on the bottom), point light", fontsize=13)
     fig.suptitle("Only one technique is left for L S D S E, and it degrades as the light "
                  "(or the lens) shrinks", fontsize=16, fontweight="bold")
-    plot = _mpl_image(fig)
+    return mpl_image(fig)
 
-    img = Image.new("RGB", (W, H), BACKGROUND)
-    img.paste(plot, (0, 0))
-    d = ImageDraw.Draw(img)
+
+def _plot_sweep(ax, data: dict, key: str, slope_key: str, xl: str, tech: str, other: str):
+    """One size sweep: the remaining technique's relative variance, its fit, and BPT's."""
+    sw = data[key]
+    x = np.asarray(sw["sizes"])
+    y = np.asarray(sw["relvar_mean"])
+    e = np.asarray(sw["relvar_se"])
+    ax.errorbar(x, y, yerr=2 * np.nan_to_num(e), fmt="o", ms=7, color="#2266c4", capsize=3,
+                label=tech, zorder=3)
+    fit = data[slope_key]
+    xx = np.geomspace(x.min(), x.max(), 50)
+    sym = "ℓ" if key == "light_sweep" else "a"
+    ax.plot(xx, np.exp(fit["intercept"]) * xx ** fit["slope"], "-", color="#2266c4", lw=1.2,
+            alpha=0.7, label=f"least-squares fit: ∝ {sym} to the power "
+                             f"{_num(fit['slope'])} ± {fit['slope_se']:.2f}")
+    yi = np.asarray(sw["check_image_relvar"])
+    ax.plot(x, yi, "s", mfc="none", ms=9, mew=1.6, color="#c44e22",
+            label="BPT, all techniques, MIS image\nper pixel sample")
+    if key == "lens_sweep":
+        ax.plot(xx, np.exp(data["lens_slope_image"]["intercept"]) * xx ** fit["slope"], ":",
+                color="#c44e22", lw=1.0, alpha=0.7)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xticks(x)
+    ax.set_xticklabels([f"{v:.2g}" for v in x], fontsize=9)
+    ax.minorticks_off()
+    ax.invert_xaxis()
+    ax.set_xlabel(xl + "  →  smaller", fontsize=12)
+    ax.set_ylabel("relative variance per sample, caustic pixels", fontsize=11)
+    ax.grid(True, which="both", alpha=0.25)
+    h, lab = ax.get_legend_handles_labels()
+    order = [lab.index(tech), lab.index(next(l for l in lab if l.startswith("least"))),
+             lab.index(next(l for l in lab if l.startswith("BPT")))]
+    ax.legend([h[i] for i in order], [lab[i] for i in order], fontsize=10, loc="upper left",
+              frameon=False)
+    ax.text(0.98, 0.04, other, transform=ax.transAxes, ha="right", va="bottom", fontsize=10,
+            color="#7a2020")
+    ax.set_facecolor((1, 1, 1))
+
+
+def _remaining_technique_strips(img, d, data: dict, results: dict, mask, y0: int, W: int):
+    """The remaining technique's length-4 image at three light lengths and three apertures."""
     P = data["pixels"]
-    mask = np.zeros(P, bool)
-    mask[data["caustic_pixels"]] = True
-    y0 = plot_h + 10
     n = data["strip_spp"]
     d.text((32, y0), f"The remaining technique's length-4 image at {n} spp (lower strips: "
            "smaller light / lens, same power, same number of samples)", font=font(17, bold=True), fill=INK)
@@ -1114,11 +1146,15 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
             d.text((x, y + 14), f"{name} = {sz:g}", font=font(16), fill=INK, anchor="lm")
             xs = x + 110
             _caustic_bar(d, xs, y - 7, cw, mask)
-            img.paste(_strip_image(r.unweighted[left], cw, 30, white), (xs, y))
+            img.paste(strip_image(r.unweighted[left], cw, 30, white), (xs, y))
             d.rectangle((xs, y, xs + cw, y + 30), outline=(180, 180, 176))
             v = relative_variance(r, mask)["technique"][left]
             d.text((xs, y + 33), f"relative variance {v:.3g}", font=font(13), fill=MUTED)
-    y = y0 + 66 + 3 * 62 + 6
+
+
+def _variance_caption(d, data: dict, mask, y: int, W: int):
+    """What the variance figure measured, and what it shows."""
+    P = data["pixels"]
     ls = data["light_slope"]
     ln = data["lens_slope"]
     m_l = np.nanmean(np.asarray(data["light_sweep"]["mean"], float), axis=1)
@@ -1134,8 +1170,7 @@ def variance_figure(data: dict, results: dict, size=(1560, 1080)) -> Image.Image
            f"as the strips show.  The MIS image has the same variance as the technique left (on the lens side "
            f"per pixel sample, which is P = {P} light sub-paths): MIS cannot help when there is "
            f"only one technique to choose.")
-    _paragraph(d, (32, y), txt, font(15), W - 64, fill=(60, 60, 60))
-    return img
+    paragraph(d, (32, y), txt, font(15), W - 64, fill=(60, 60, 60))
 
 
 def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
@@ -1156,6 +1191,6 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
         make().save(p)
         files.append(str(p))
     data["draw_seconds"] = time.perf_counter() - t0
-    return {"files": files, "data": _jsonable(data)}
+    return {"files": files, "data": jsonable(data)}
 
 

@@ -20,23 +20,29 @@
 
 The numbers behind the second and third figures come from :func:`example_path`
 and :func:`mis_weights_data`, computed from the definitions
-(:mod:`flatland.mis_reference` for the pdfs, :func:`measurement_contribution` for
-f_j), so tests can check the data rather than pixels.
+(:func:`flatland.reference.contribution.path_numbers`: the pdfs of
+:mod:`flatland.reference.mis`, f_j of
+:func:`~flatland.reference.contribution.measurement_contribution`), so tests can
+check the data rather than pixels.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from ..errors import SceneError
+from ..reference.contribution import measurement_contribution, path_numbers
+from ..reference.mis import direction_and_distance
+from ..scene import Scene, compile_scene
 from . import draw as dr
-from .errors import SceneError
-from .output import BACKGROUND, INK, MUTED, auto_white, font, srgb
-from .scene import Scene, compile_scene
-from .output import paragraph, wrap_text as _wrap
+from .draw import vertex_name
+from .page import BACKGROUND, INK, MUTED, font, mpl_figure, mpl_image, paragraph, wrap_text
+from .strips import NO_CONTRIBUTION, auto_white, colorbar, hatch_box, strip_image, weight_strip
 
 #: the path length of the MIS-weight figure (x_0 light, x_1, x_2, x_3 camera)
 MIS_LENGTH = 3
@@ -51,85 +57,6 @@ HEURISTIC_NAMES = {"balance": "balance heuristic", "power": "power heuristic",
 # =====================================================================================
 # the numbers
 # =====================================================================================
-
-def _unit(a, b):
-    d = np.asarray(b, float) - np.asarray(a, float)
-    r = math.hypot(d[0], d[1])
-    return d / r, r
-
-
-def measurement_contribution(sd, pos, seg, light) -> tuple[float, int]:
-    """f_j(x̄) of a path x_0 … x_k whose inner vertices are non-delta, and its pixel j.
-
-    f_j = Le(x_0→x_1) G(x_0↔x_1) ∏_{i=1}^{k−1} f_s(x_{i−1}→x_i→x_{i+1}) G(x_i↔x_{i+1})
-    · W_e(x_{k−1}→x_k), with G = V |cos θ| |cos θ'| / ‖x − x'‖ (CONVENTIONS.md): at a
-    point light |cos θ_0| is 1 (its intensity stands for Le |cos θ_0|), at the camera
-    θ is measured from the view direction.  Returns (0, −1) for a path that carries
-    nothing (blocked, outside the image, a surface seen from the wrong side).
-    """
-    from .kernels.bsdf import bsdf_eval, is_delta
-    from .kernels.camera import camera_importance
-    from .kernels.geometry import visible
-    from .kernels.lights import emitted, light_cos
-    from .kernels.scenedata import POINT_LIGHT
-
-    pos = np.asarray(pos, float)
-    seg = np.asarray(seg, int)
-    k = len(pos) - 1
-    point = sd.light_type[light] == POINT_LIGHT
-    lseg = -1 if point else int(sd.light_seg[light])
-    n0 = np.zeros(2) if point else sd.seg_n[lseg]
-    segs = [lseg] + [int(seg[i]) for i in range(1, k)] + [-1]
-    for i in range(1, k):
-        if segs[i] < 0 or is_delta(sd, sd.seg_mat[segs[i]]):
-            raise ValueError(f"x_{i} is not on a non-delta surface: f_j has a delta there")
-    w, _ = _unit(pos[0], pos[1])
-    f = emitted(sd, light, n0[0], n0[1], w[0], w[1]) * light_cos(sd, light, n0[0], n0[1], w[0], w[1])
-    for i in range(k):
-        w, r = _unit(pos[i], pos[i + 1])
-        if not r > 0 or not visible(sd, pos[i, 0], pos[i, 1], segs[i], pos[i + 1, 0],
-                                    pos[i + 1, 1], segs[i + 1]):
-            return 0.0, -1
-        if i > 0:                                   # |cos| at the start of the edge
-            n = sd.seg_n[segs[i]]
-            f *= abs(n[0] * w[0] + n[1] * w[1])
-        if i + 1 < k:                               # f_s and |cos| at the end
-            n = sd.seg_n[segs[i + 1]]
-            wn, _ = _unit(pos[i + 1], pos[i + 2])
-            f *= abs(n[0] * w[0] + n[1] * w[1]) * bsdf_eval(
-                sd, sd.seg_mat[segs[i + 1]], n[0], n[1], -w[0], -w[1], wn[0], wn[1])
-        else:                                       # the camera
-            d = sd.cam_dir
-            f *= abs(d[0] * w[0] + d[1] * w[1])
-        f /= r
-    w, _ = _unit(pos[k], pos[k - 1])
-    We, pixel = camera_importance(sd, pos[k, 0], pos[k, 1], w[0], w[1])
-    f *= We
-    return (float(f), int(pixel)) if f > 0 else (0.0, -1)
-
-
-def path_numbers(sd, pos, seg, light, heuristic: int, beta: float) -> dict:
-    """Everything the figures print about one path x̄, for every technique s.
-
-    ``pdf[s]`` = p_s(x̄), ``can_sample[s]``, ``weights[s]`` = w_s(x̄) (from
-    :func:`~flatland.mis_reference.reference_weights`), ``unweighted[s]`` = f_j / p_s
-    (technique s's own estimate, 0 where it cannot sample x̄) and
-    ``weighted[s]`` = w_s f_j / p_s; ``f`` = f_j(x̄), ``pixel`` = j.
-    """
-    from .mis_reference import PathPdfs, reference_weights
-
-    path = PathPdfs(sd, pos, seg, light)
-    k = path.k
-    f, pixel = measurement_contribution(sd, pos, seg, light)
-    able = np.array([path.can_sample(s) for s in range(k + 2)])
-    pdf = np.array([path.technique_pdf(s) for s in range(k + 2)])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        unweighted = np.where(able & (pdf > 0), f / np.where(pdf > 0, pdf, 1.0), 0.0)
-    weights = reference_weights(sd, pos, seg, light, heuristic, beta)
-    return dict(pos=np.asarray(pos, float), seg=np.asarray(seg, int), light=int(light), k=k,
-                f=f, pixel=pixel, pdf=pdf, can_sample=able, weights=weights,
-                unweighted=unweighted, weighted=weights * unweighted)
-
 
 def _crossings(pos) -> int:
     """How many pairs of non-adjacent edges of the polyline cross (for nicer examples)."""
@@ -173,8 +100,8 @@ def readability(pos, corners=None) -> float:
                 clear = min(clear, _point_segment_distance(pos[i], pos[j], pos[j + 1]))
     turn = 1.0
     for i in range(1, k):
-        u, _ = _unit(pos[i], pos[i - 1])
-        v, _ = _unit(pos[i], pos[i + 1])
+        u, _ = direction_and_distance(pos[i], pos[i - 1])
+        v, _ = direction_and_distance(pos[i], pos[i + 1])
         angle = math.acos(max(-1.0, min(1.0, float(u @ v))))
         turn = min(turn, angle / (math.pi / 6))
     return clear * min(turn, 1.0) / (1 + 4 * _crossings(pos))
@@ -194,11 +121,11 @@ def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
     :func:`path_numbers` plus ``sampled_by`` (the technique that built it), or
     None if no such path exists.
     """
-    from .kernels.bsdf import is_delta
-    from .kernels.diagnostics import sample_technique_paths
-    from .render import _heuristic
+    from ..kernels.bsdf import is_delta
+    from ..kernels.diagnostics import sample_technique_paths
+    from ..integrators.bpt import heuristic_code
 
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
     k = length
     lo, hi = scene.bounds()
@@ -263,7 +190,7 @@ def _corners(sd):
     its index and the unit direction along it away from P.  Covers joints of a
     polyline and T-junctions (a box standing on a floor).
     """
-    from .kernels.bsdf import is_delta
+    from ..kernels.bsdf import is_delta
 
     ok = [not is_delta(sd, sd.seg_mat[i]) for i in range(len(sd.seg_a))]
     tol = 1e-9 * max(sd.scene_size, 1e-300)
@@ -272,14 +199,14 @@ def _corners(sd):
         if not ok[j]:
             continue
         for P, Q in ((sd.seg_a[j], sd.seg_b[j]), (sd.seg_b[j], sd.seg_a[j])):
-            uj, _ = _unit(P, Q)
+            uj, _ = direction_and_distance(P, Q)
             for i in _point_on_segment(sd, P, tol):
                 if i == j or not ok[i]:
                     continue
                 for end in (sd.seg_a[i], sd.seg_b[i]):
                     if math.hypot(*(end - P)) <= 1e3 * tol:
                         continue
-                    ui, _ = _unit(P, end)
+                    ui, _ = direction_and_distance(P, end)
                     if abs(ui[0] * uj[1] - ui[1] * uj[0]) < 0.3:      # (nearly) straight on
                         continue
                     key = (tuple(np.round(P, 9)), tuple(sorted([(int(i), tuple(np.round(ui, 6))),
@@ -299,7 +226,7 @@ def _corner_path(sd, P, i1, u1, i2, u2, d, light, x0):
 def _light_points(sd):
     """(light, point) pairs to start the constructed paths from: each point light, and
     five points on each segment light, its centre first."""
-    from .kernels.scenedata import POINT_LIGHT
+    from ..kernels.scenedata import POINT_LIGHT
     out = []
     for l in range(len(sd.light_type)):
         if sd.light_type[l] == POINT_LIGHT:
@@ -335,16 +262,31 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
     Each path entry is :func:`path_numbers` plus ``r``, the connection length.
     Either may be None if the scene has no such path.
     """
-    from .kernels.diagnostics import sample_technique_paths
-    from .render import _heuristic
+    from ..integrators.bpt import heuristic_code
 
-    heuristic = _heuristic(mis, beta)
+    heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
-    k, s2 = MIS_LENGTH, MIS_TECHNIQUE
     lo, hi = scene.bounds()
     diag = float(np.hypot(*(hi - lo)))
+    sampled = _sampled_connections(sd, seed, heuristic, beta)
+    long = _long_connection(sd, sampled, diag, heuristic, beta)
+    target = 0.01 * diag
+    corner = _best_corner(sd, diag, target)
+    short, sweep = None, None
+    if corner is not None:
+        short, sweep = _corner_sweep(sd, *corner, diag, target, sweep_points, heuristic, beta)
+    elif sampled:
+        short = _shortest_connection(sd, sampled, long, heuristic, beta)
+    return dict(long=long, short=short, sweep=sweep, s=MIS_TECHNIQUE, k=MIS_LENGTH, mis=mis,
+                beta=float(beta))
 
-    # the long edge: sampled
+
+def _sampled_connections(sd, seed: int, heuristic: int, beta: float) -> list:
+    """[(r, pos, seg, light)]: paths of length MIS_LENGTH that the connection technique
+    MIS_TECHNIQUE sampled through every other pixel, r the length of their connection."""
+    from ..kernels.diagnostics import sample_technique_paths
+
+    k, s2 = MIS_LENGTH, MIS_TECHNIQUE
     sampled = []
     P = sd.cam_pixels
     for px in (range(1, P, 2) if P > 2 else range(P)):
@@ -353,6 +295,12 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
         for i in np.nonzero(val[:, s2])[0]:
             r = float(np.hypot(*(pos[i, s2, s2] - pos[i, s2, s2 - 1])))
             sampled.append((r, pos[i, s2], seg[i, s2], light[i, s2]))
+    return sampled
+
+
+def _long_connection(sd, sampled, diag: float, heuristic: int, beta: float) -> dict | None:
+    """The high-weight example: a long sampled connection (see :func:`mis_weights_data`)."""
+    s2 = MIS_TECHNIQUE
     long = None
     corners = np.vstack([sd.seg_a, sd.seg_b])
     if sampled:
@@ -367,9 +315,13 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
             score = c["weights"][s2] * min(1.0, readability(c["pos"], corners) / (0.05 * diag))
             if c["f"] > floor and score > best:
                 best, long = score, c
+    return long
 
-    # the short edge: constructed in a corner
-    target = 0.01 * diag
+
+def _best_corner(sd, diag: float, target: float):
+    """(args, extent): the corner path whose run of valid distances d from the corner is
+    longest, args = (corner point, a, u_a, b, u_b, light, x_0) for :func:`_corner_path`;
+    None if no corner gives a path that carries light both at 10⁻⁴ diag and at ``target``."""
     d_grid = np.geomspace(1e-4 * diag, 0.5 * diag, 160)       # small to large
 
     def valid(Pc, a, ua, b, ub, light, x0, d):
@@ -392,33 +344,41 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
                 extent = float(d_grid[n - 1])
                 if extent > best_extent * 1.0001:
                     best_extent, best_corner = extent, args
-    short, sweep = None, None
-    if best_corner is not None:
-        Pc, a, ua, b, ub, light, x0 = best_corner
-        cos_ab = float(ua @ ub)
-        chord = math.sqrt(max(2 - 2 * cos_ab, 1e-12))          # ‖x_1 − x_2‖ = d · chord
-        ds = np.geomspace(best_extent, 1e-4 * diag, sweep_points)
-        rows = []
-        for d in ds:
-            pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
-            nums = path_numbers(sd, pos, seg, light, heuristic, beta)
-            rows.append((d * chord, nums["weights"][s2], nums["unweighted"][s2],
-                         nums["weighted"][s2]))
-        rows = np.array(rows)
-        sweep = dict(r=rows[:, 0], weight=rows[:, 1], unweighted=rows[:, 2], weighted=rows[:, 3],
-                     corner=Pc)
-        d = min(target / chord, best_extent)
+    return None if best_corner is None else (best_corner, best_extent)
+
+
+def _corner_sweep(sd, corner, extent: float, diag: float, target: float, sweep_points: int,
+                  heuristic: int, beta: float):
+    """(short, sweep): the corner path with ‖x_1 − x_2‖ ≈ ``target``, and the corner path's
+    numbers as d shrinks from ``extent`` to 10⁻⁴ diag (see :func:`mis_weights_data`)."""
+    s2 = MIS_TECHNIQUE
+    Pc, a, ua, b, ub, light, x0 = corner
+    cos_ab = float(ua @ ub)
+    chord = math.sqrt(max(2 - 2 * cos_ab, 1e-12))          # ‖x_1 − x_2‖ = d · chord
+    ds = np.geomspace(extent, 1e-4 * diag, sweep_points)
+    rows = []
+    for d in ds:
         pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
-        short = dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=d * chord, corner=Pc)
-    elif sampled:
-        # no lit corner in view: the shortest connection that was sampled (and carries light)
-        floor = 1e-6 * long["f"] if long is not None else 0.0
-        for r, pos, seg, light in sorted(sampled, key=lambda row: row[0]):
-            nums = path_numbers(sd, pos, seg, light, heuristic, beta)
-            if nums["f"] > floor:
-                short = dict(nums, r=r, corner=None)
-                break
-    return dict(long=long, short=short, sweep=sweep, s=s2, k=k, mis=mis, beta=float(beta))
+        nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+        rows.append((d * chord, nums["weights"][s2], nums["unweighted"][s2],
+                     nums["weighted"][s2]))
+    rows = np.array(rows)
+    sweep = dict(r=rows[:, 0], weight=rows[:, 1], unweighted=rows[:, 2], weighted=rows[:, 3],
+                 corner=Pc)
+    d = min(target / chord, extent)
+    pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
+    short = dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=d * chord, corner=Pc)
+    return short, sweep
+
+
+def _shortest_connection(sd, sampled, long, heuristic: int, beta: float) -> dict | None:
+    """No lit corner in view: the shortest connection that was sampled (and carries light)."""
+    floor = 1e-6 * long["f"] if long is not None else 0.0
+    for r, pos, seg, light in sorted(sampled, key=lambda row: row[0]):
+        nums = path_numbers(sd, pos, seg, light, heuristic, beta)
+        if nums["f"] > floor:
+            return dict(nums, r=r, corner=None)
+    return None
 
 
 def _on(sd, i, p):
@@ -463,20 +423,16 @@ def technique_short(s: int, k: int) -> str:
     return "connection"
 
 
-def _x(i) -> str:
-    return dr._sub("x", i)
-
-
 def not_importance_sampled(s: int, k: int) -> str:
     """The factors of f_j that technique s leaves to chance (the connection's, or Le / W_e)."""
     t = k + 1 - s
     if s == 0:
-        return f"Le({_x(0)}→{_x(1)}), the light is found by chance"
+        return f"Le({vertex_name(0)}→{vertex_name(1)}), the light is found by chance"
     if t == 0:
-        return f"Wₑ({_x(k - 1)}→{_x(k)}), the lens is found by chance"
-    left = f"Le({_x(0)})" if s == 1 else f"fₛ({_x(s - 1)})"
-    right = "Wₑ" if t == 1 else f"fₛ({_x(s)})"
-    return f"{left} · G({_x(s - 1)}↔{_x(s)}) · {right}"
+        return f"Wₑ({vertex_name(k - 1)}→{vertex_name(k)}), the lens is found by chance"
+    left = f"Le({vertex_name(0)})" if s == 1 else f"fₛ({vertex_name(s - 1)})"
+    right = "Wₑ" if t == 1 else f"fₛ({vertex_name(s)})"
+    return f"{left} · G({vertex_name(s - 1)}↔{vertex_name(s)}) · {right}"
 
 
 def cannot_sample_reason(scene: Scene, s: int, k: int, path=None) -> str:
@@ -487,7 +443,7 @@ def cannot_sample_reason(scene: Scene, s: int, k: int, path=None) -> str:
     if t == 0:
         return "a light path cannot hit a pinhole"
     if path is not None:
-        return f"{_x(s - 1)} or {_x(s)} is specular: no connection there"
+        return f"{vertex_name(s - 1)} or {vertex_name(s)} is specular: no connection there"
     return "no non-delta surface to connect at"
 
 
@@ -500,62 +456,9 @@ def heuristic_name(mis: str, beta: float) -> str:
 # drawing helpers
 # =====================================================================================
 
-def _mpl_image(fig) -> Image.Image:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    canvas = FigureCanvasAgg(fig)
-    canvas.draw()
-    return Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-
-
-def _mpl_figure(size_px, dpi=100):
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi,
-                 facecolor=np.array(BACKGROUND) / 255)
-    return fig
-
-
 def _paragraph(draw, xy, text, f, width, fill=INK, spacing=1.3) -> int:
     """Wrapped text; returns the y below it (this module's line spacing)."""
     return paragraph(draw, xy, text, f, width, fill, spacing)
-
-
-def _hatch_box(img, box, text=None, f=None):
-    x0, y0, x1, y1 = (int(v) for v in box)
-    w, h = x1 - x0, y1 - y0
-    if w <= 0 or h <= 0:
-        return
-    yy, xx = np.mgrid[0:h, 0:w]
-    hatch = np.where((xx + yy) % 10 < 2, 196, 228).astype(np.uint8)
-    img.paste(Image.fromarray(hatch).convert("RGB"), (x0, y0))
-    if text:
-        d = ImageDraw.Draw(img)
-        d.text(((x0 + x1) / 2, (y0 + y1) / 2), text, font=f or font(13), fill=MUTED, anchor="mm",
-               stroke_width=3, stroke_fill=(228, 228, 228))
-
-
-def _strip(values, w, h, white) -> Image.Image:
-    v = srgb(np.asarray(values, float) / white)
-    row = Image.fromarray(np.ascontiguousarray(v[None, :])).convert("RGB")
-    return row.resize((w, h), Image.NEAREST if w % len(v) == 0 else Image.BOX)
-
-
-NO_CONTRIBUTION = (214, 214, 210)
-
-
-def _weight_strip(weights, mask, w, h) -> Image.Image:
-    """Weights in [0, 1] through viridis; pixels where the technique has nothing, grey."""
-    from matplotlib import colormaps
-    rgb = (colormaps["viridis"](np.clip(weights, 0, 1))[:, :3] * 255).round().astype(np.uint8)
-    rgb[~mask] = NO_CONTRIBUTION
-    row = Image.fromarray(np.ascontiguousarray(rgb[None, :, :]))
-    return row.resize((w, h), Image.NEAREST if w % len(weights) == 0 else Image.BOX)
-
-
-def _colorbar(w, h) -> Image.Image:
-    from matplotlib import colormaps
-    x = np.linspace(0, 1, w)
-    rgb = (colormaps["viridis"](x)[:, :3] * 255).round().astype(np.uint8)
-    return Image.fromarray(np.ascontiguousarray(np.repeat(rgb[None], h, axis=0)))
 
 
 def _title(draw, W, title, subtitle_lines, y=18, width=None):
@@ -570,6 +473,27 @@ def _title(draw, W, title, subtitle_lines, y=18, width=None):
 # =====================================================================================
 # (a) the table of techniques
 # =====================================================================================
+
+@dataclass(frozen=True)
+class _TableLayout:
+    """Where the technique table's parts go (figure pixels)."""
+
+    S: int              # columns: techniques s = 0 … K+1
+    cell_w: int
+    gap: int
+    sep: int            # the gap before the combined column
+    x_cells: int        # left edge of column s = 0
+    x_comb: int         # left edge of the combined column
+    strip_h: int
+    weight_h: int
+    head_h: int
+    row_h: int
+    y_head: int         # the column heads
+    y_rows: int         # the first row
+
+    def x(self, s: int) -> int:
+        return self.x_cells + s * (self.cell_w + self.gap)
+
 
 def technique_table(bpt, scene: Scene, white: float | None = None,
                     width: int = 1900) -> Image.Image:
@@ -592,8 +516,7 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     x_cells = 32 + label_w
     x_comb = x_cells + S * (cell_w + gap) + sep - gap
     W = x_comb + cell_w + 32
-    f_head, f_small, f_label, f_tiny = font(20, bold=True), font(15), font(22, bold=True), font(14)
-    f_sub, f_leg = font(17), font(16)
+    f_sub = font(17)
     r0 = rows[0]
     sub = (f"Each cell is one technique (s light-sub-path vertices, t = k + 1 − s camera-sub-path "
            f"vertices) rendering the length-k light on its own: its unweighted image (upper strip) "
@@ -601,68 +524,92 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
            f"technique is an unbiased estimate of the same row; each is good at different paths, "
            f"and MIS keeps from each what it samples best. The weighted techniques add up to the "
            f"bidirectional estimate on the right. A length-k path has k + 2 techniques.")
-    y_head = 18 + 46 + len(_wrap(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
+    y_head = 18 + 46 + len(wrap_text(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
     y_rows = y_head + 36
     H = y_rows + len(rows) * row_h + (head_h + strip_h + 30) + 96
+    lay = _TableLayout(S=S, cell_w=cell_w, gap=gap, sep=sep, x_cells=x_cells, x_comb=x_comb,
+                       strip_h=strip_h, weight_h=weight_h, head_h=head_h, row_h=row_h,
+                       y_head=y_head, y_rows=y_rows)
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
     _title(draw, W, f"Bidirectional techniques, path lengths k = {kmin} … {K}: {scene.name}", [sub])
+    _table_heads(draw, lay, len(rows))
+    for ri, r in enumerate(rows):
+        _table_row(img, draw, lay, lay.y_rows + ri * row_h, r, scene, white)
+    ys = _table_total(img, draw, lay, lay.y_rows + len(rows) * row_h, bpt, white, kmin, K)
+    _table_legend(img, draw, ys + strip_h + 34, white, P, r0)
+    return img
 
-    for s in range(S):
-        x = x_cells + s * (cell_w + gap)
-        draw.text((x + cell_w / 2, y_head), f"s = {s}", font=f_head, fill=INK, anchor="mt")
-    draw.text((x_comb + cell_w / 2, y_head), "combined (MIS)", font=f_head, fill=INK, anchor="mt")
-    xsep = x_comb - sep / 2
-    draw.line([(xsep, y_head), (xsep, y_rows + len(rows) * row_h + head_h + strip_h)],
+
+def _table_heads(draw, lay: _TableLayout, n_rows: int):
+    """The column heads s = 0 … K+1 and "combined", and the line before the combined column."""
+    f_head = font(20, bold=True)
+    for s in range(lay.S):
+        draw.text((lay.x(s) + lay.cell_w / 2, lay.y_head), f"s = {s}", font=f_head, fill=INK,
+                  anchor="mt")
+    draw.text((lay.x_comb + lay.cell_w / 2, lay.y_head), "combined (MIS)", font=f_head, fill=INK,
+              anchor="mt")
+    xsep = lay.x_comb - lay.sep / 2
+    draw.line([(xsep, lay.y_head), (xsep, lay.y_rows + n_rows * lay.row_h + lay.head_h + lay.strip_h)],
               fill=(205, 205, 200), width=1)
 
-    for ri, r in enumerate(rows):
-        k = r.length
-        y = y_rows + ri * row_h
-        ys = y + head_h
-        yw = ys + strip_h + 4
-        draw.text((32, ys + strip_h / 2 - 2), f"k = {k}", font=f_label, fill=INK, anchor="lm")
-        draw.text((32, ys + strip_h / 2 + 24), f"{k + 2} techniques", font=f_tiny, fill=MUTED,
-                  anchor="lm")
-        total = float(r.image.sum())
-        weights = r.weights
-        for i, s in enumerate(r.s):
-            x = x_cells + int(s) * (cell_w + gap)
-            draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
-                                       cell_w), font=f_small, fill=INK)
-            if not r.can_sample[i]:
-                _hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
-                draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
-                _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
-                           f_tiny, cell_w, fill=MUTED, spacing=1.15)
-                continue
-            img.paste(_strip(r.unweighted[i], cell_w, strip_h, white), (x, ys))
-            img.paste(_weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
-            draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
-            draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
-            if total > 0:
-                note = f"carries {100 * float(r.weighted[i].sum()) / total:.0f} % of the row"
-            else:
-                note = "no light of this length"
-            draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
-        draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
-        img.paste(_strip(r.image, cell_w, strip_h, white), (x_comb, ys))
-        draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
-        note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
-                if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
-        _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
 
-    # the sum over lengths: the image BPT renders
-    y = y_rows + len(rows) * row_h
-    ys = y + head_h
-    draw.text((xsep - sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
-              font=f_label, fill=INK, anchor="rm")
-    draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=f_small, fill=INK)
-    img.paste(_strip(bpt.image, cell_w, strip_h, white), (x_comb, ys))
+def _table_row(img, draw, lay: _TableLayout, y: int, r, scene: Scene, white: float):
+    """Row k: every technique's unweighted strip over its weight strip, then the combined one."""
+    f_small, f_label, f_tiny = font(15), font(22, bold=True), font(14)
+    k = r.length
+    ys = y + lay.head_h
+    yw = ys + lay.strip_h + 4
+    cell_w, strip_h, weight_h = lay.cell_w, lay.strip_h, lay.weight_h
+    draw.text((32, ys + strip_h / 2 - 2), f"k = {k}", font=f_label, fill=INK, anchor="lm")
+    draw.text((32, ys + strip_h / 2 + 24), f"{k + 2} techniques", font=f_tiny, fill=MUTED,
+              anchor="lm")
+    total = float(r.image.sum())
+    weights = r.weights
+    for i, s in enumerate(r.s):
+        x = lay.x(int(s))
+        draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
+                                   cell_w), font=f_small, fill=INK)
+        if not r.can_sample[i]:
+            hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
+            draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+            _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
+                       f_tiny, cell_w, fill=MUTED, spacing=1.15)
+            continue
+        img.paste(strip_image(r.unweighted[i], cell_w, strip_h, white), (x, ys))
+        img.paste(weight_strip(weights[i], r.unweighted[i] != 0, cell_w, weight_h), (x, yw))
+        draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
+        draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+        if total > 0:
+            note = f"carries {100 * float(r.weighted[i].sum()) / total:.0f} % of the row"
+        else:
+            note = "no light of this length"
+        draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
+    x_comb = lay.x_comb
+    draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
+    img.paste(strip_image(r.image, cell_w, strip_h, white), (x_comb, ys))
     draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
+    note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
+            if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
+    _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
 
-    # legend
-    yl = ys + strip_h + 34
+
+def _table_total(img, draw, lay: _TableLayout, y: int, bpt, white: float, kmin: int, K: int) -> int:
+    """The sum over lengths, the image BPT renders, under the combined column; returns its top."""
+    ys = y + lay.head_h
+    x_comb, cell_w, strip_h = lay.x_comb, lay.cell_w, lay.strip_h
+    xsep = x_comb - lay.sep / 2
+    draw.text((xsep - lay.sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
+              font=font(22, bold=True), fill=INK, anchor="rm")
+    draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=font(15), fill=INK)
+    img.paste(strip_image(bpt.image, cell_w, strip_h, white), (x_comb, ys))
+    draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
+    return ys
+
+
+def _table_legend(img, draw, yl: int, white: float, P: int, r0):
+    """The exposure, the weight scale and the two kinds of empty cell."""
+    f_leg = font(16)
     grey = (70, 70, 70)
     draw.text((32, yl), f"Upper strips: radiance, one exposure for the whole table (white = "
               f"{white:.3g} W·m⁻¹·rad⁻¹, sRGB); one column per camera pixel ({P} pixels).  "
@@ -673,20 +620,19 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     xb = 32 + f_leg.getlength(label) + 14
     draw.text((xb, yl + 10), "0", font=f_leg, fill=INK, anchor="lm")
     xb += 16
-    img.paste(_colorbar(300, 20), (int(xb), yl))
+    img.paste(colorbar(300, 20), (int(xb), yl))
     draw.rectangle((xb, yl, xb + 300, yl + 20), outline=(180, 180, 176))
     draw.text((xb + 308, yl + 10), "1", font=f_leg, fill=INK, anchor="lm")
     xb += 350
     for swatch, text in ((NO_CONTRIBUTION, "the technique found no path through this pixel"),
                          (None, "the technique cannot sample any path of this scene")):
         if swatch is None:
-            _hatch_box(img, (int(xb), yl, int(xb) + 40, yl + 20))
+            hatch_box(img, (int(xb), yl, int(xb) + 40, yl + 20))
         else:
             draw.rectangle((xb, yl, xb + 40, yl + 20), fill=swatch)
         draw.rectangle((xb, yl, xb + 40, yl + 20), outline=(180, 180, 176))
         draw.text((xb + 50, yl + 10), text, font=f_leg, fill=grey, anchor="lm")
         xb += 50 + f_leg.getlength(text) + 36
-    return img
 
 
 def _fit(text, f, width):
@@ -709,13 +655,13 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
     pw, ph = 520, 410
     gx, head, foot = 26, 64, 92
     W = 32 * 2 + cols * pw + (cols - 1) * gx
-    sub = [f"One path x₀ … x{dr._sub('', k)} of length {k}, drawn once for each technique s = 0 … {k + 1}: "
+    sub = [f"One path x₀ … x{dr.subscript('', k)} of length {k}, drawn once for each technique s = 0 … {k + 1}: "
            f"s vertices come from a light sub-path (orange), t = {k + 1} − s from a camera sub-path "
            f"(blue), and the dashed connection edge joins them. Every technique importance samples "
            f"some factors of f(x̄) and leaves others to chance; no single technique importance samples "
            f"all the terms. MIS weighs each by how likely it was to build this path "
            f"({heuristic_name(mis, beta)}); the weights sum to 1."]
-    y0 = 18 + 46 + len(_wrap(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
+    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
     H = y0 + nrows * (head + ph + foot + 18) + 10
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
@@ -750,7 +696,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
         yf = y + head + ph + 8
         if able:
             w = ex["weights"][s]
-            draw.text((x, yf), f"w{dr._sub('', s)} = {w:.3f}", font=f_w, fill=INK)
+            draw.text((x, yf), f"w{dr.subscript('', s)} = {w:.3f}", font=f_w, fill=INK)
             bar_x = x + 150
             draw.rectangle((bar_x, yf + 6, bar_x + 240, yf + 22), outline=(180, 180, 176))
             draw.rectangle((bar_x, yf + 6, bar_x + 240 * float(w), yf + 22), fill=(45, 45, 45))
@@ -759,7 +705,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
             if note:
                 draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
         else:
-            draw.text((x, yf), f"w{dr._sub('', s)} = 0", font=f_w, fill=MUTED)
+            draw.text((x, yf), f"w{dr.subscript('', s)} = 0", font=f_w, fill=MUTED)
             draw.text((x, yf + 36), "cannot sample this path: " + cannot_sample_reason(scene, s, k, ex),
                       font=f_s, fill=MUTED)
             if note:
@@ -775,7 +721,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
 # =====================================================================================
 
 def _bars(nums, s_conn, mis, beta, size, highlight):
-    fig = _mpl_figure(size)
+    fig = mpl_figure(size)
     ax = fig.add_axes([0.13, 0.2, 0.84, 0.68])
     k = nums["k"]
     S = k + 2
@@ -807,26 +753,26 @@ def _bars(nums, s_conn, mis, beta, size, highlight):
     for side in ("top", "right"):
         ax.spines[side].set_visible(False)
     ax.grid(axis="y", color="0.88", zorder=0)
-    return _mpl_image(fig)
+    return mpl_image(fig)
 
 
 def _sweep_plot(data, size):
     sw = data["sweep"]
     s = data["s"]
-    fig = _mpl_figure(size)
+    fig = mpl_figure(size)
     ax = fig.add_axes([0.16, 0.25, 0.80, 0.72])
     r = sw["r"]
     ax.loglog(r, sw["unweighted"], color="0.55", lw=2.4, ls="--",
-              label=f"f / p{dr._sub('', s)}: technique s = {s} alone")
+              label=f"f / p{dr.subscript('', s)}: technique s = {s} alone")
     ax.loglog(r, sw["weight"], color=np.array(dr.CAMERA_PATH) / 255, lw=2.6,
-              label=f"w{dr._sub('', s)}: its MIS weight")
+              label=f"w{dr.subscript('', s)}: its MIS weight")
     ax.loglog(r, sw["weighted"], color="black", lw=2.8,
-              label=f"w{dr._sub('', s)} · f / p{dr._sub('', s)}: what MIS adds")
+              label=f"w{dr.subscript('', s)} · f / p{dr.subscript('', s)}: what MIS adds")
     if data["short"] is not None:
         ax.axvline(data["short"]["r"], color="0.35", lw=1.2, ls=":")
         ax.text(data["short"]["r"] * 0.88, ax.get_ylim()[1] * 0.6, "the middle\npanel's edge",
                 color="0.35", fontsize=11, va="top", ha="left")
-    ax.set_xlabel(f"connection length ‖{_x(s - 1)} − {_x(s)}‖", fontsize=13)
+    ax.set_xlabel(f"connection length ‖{vertex_name(s - 1)} − {vertex_name(s)}‖", fontsize=13)
     ax.tick_params(labelsize=11)
     ax.grid(True, which="major", color="0.88")
     ax.set_facecolor(np.array(BACKGROUND) / 255)
@@ -834,7 +780,7 @@ def _sweep_plot(data, size):
         ax.spines[side].set_visible(False)
     ax.invert_xaxis()
     ax.legend(loc="upper center", bbox_to_anchor=(0.42, -0.09), fontsize=12, frameon=False)
-    return _mpl_image(fig)
+    return mpl_image(fig)
 
 
 def _inset_place(panel: Image.Image, path_mask: np.ndarray, size: int, near, margin: int = 6,
@@ -871,16 +817,16 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
     sweep_w = 540
     gx = 30
     W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
-    conn = f"{_x(s - 1)}{_x(s)}"
-    sub = [f"Technique s = {s}, t = {data['k'] + 1 - s} builds {_x(0)}{_x(1)} from the light and "
-           f"{_x(3)}{_x(2)} from the camera and connects them by the edge {conn}. Nothing samples "
-           f"that edge, so its estimate f / p{dr._sub('', s)} keeps the geometry term "
-           f"G({_x(s - 1)}↔{_x(s)}) ∝ 1 / ‖{_x(s - 1)} − {_x(s)}‖, which diverges as the edge "
+    conn = f"{vertex_name(s - 1)}{vertex_name(s)}"
+    sub = [f"Technique s = {s}, t = {data['k'] + 1 - s} builds {vertex_name(0)}{vertex_name(1)} from the light and "
+           f"{vertex_name(3)}{vertex_name(2)} from the camera and connects them by the edge {conn}. Nothing samples "
+           f"that edge, so its estimate f / p{dr.subscript('', s)} keeps the geometry term "
+           f"G({vertex_name(s - 1)}↔{vertex_name(s)}) ∝ 1 / ‖{vertex_name(s - 1)} − {vertex_name(s)}‖, which diverges as the edge "
            f"shrinks: the splotches of VPL rendering. The techniques that do sample the edge (by "
-           f"shooting a ray from {_x(s - 1)} or from {_x(s)}) have a pdf ∝ 1 / ‖{_x(s - 1)} − {_x(s)}‖ "
+           f"shooting a ray from {vertex_name(s - 1)} or from {vertex_name(s)}) have a pdf ∝ 1 / ‖{vertex_name(s - 1)} − {vertex_name(s)}‖ "
            f"for the same path, so MIS ({heuristic_name(mis, beta)}) gives the connection a weight "
-           f"∝ ‖{_x(s - 1)} − {_x(s)}‖, and the weighted estimate stays finite."]
-    y0 = 18 + 46 + len(_wrap(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
+           f"∝ ‖{vertex_name(s - 1)} − {vertex_name(s)}‖, and the weighted estimate stays finite."]
+    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
     text_h = 104
     H = y0 + 64 + ph + 10 + bar_h + text_h + 20
     img = Image.new("RGB", (W, H), BACKGROUND)
@@ -898,11 +844,11 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
         y = y0
         nums = data[key]
         draw.text((x, y), title, font=f_t, fill=INK)
-        draw.text((x, y + 32), what + f" ({_x(1)}: light sub-path, {_x(2)}: camera sub-path)",
+        draw.text((x, y + 32), what + f" ({vertex_name(1)}: light sub-path, {vertex_name(2)}: camera sub-path)",
                   font=f_n, fill=(70, 70, 70))
         if nums is None:
-            _hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
-                       font(18))
+            hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
+                      font(18))
             continue
         canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
         dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
@@ -916,10 +862,10 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
         img.paste(_bars(nums, s, mis, beta, (pw, bar_h), dr.CONNECTION), (x, yb))
         yt = yb + bar_h + 4
         u, w = nums["unweighted"][s], nums["weights"][s]
-        draw.text((x + 10, yt), f"‖{_x(1)} − {_x(2)}‖ = {nums['r']:.3g}", font=f_big, fill=INK)
-        draw.text((x + 10, yt + 30), f"technique s = {s} alone:  f / p{dr._sub('', s)} = {u:.3g}",
+        draw.text((x + 10, yt), f"‖{vertex_name(1)} − {vertex_name(2)}‖ = {nums['r']:.3g}", font=f_big, fill=INK)
+        draw.text((x + 10, yt + 30), f"technique s = {s} alone:  f / p{dr.subscript('', s)} = {u:.3g}",
                   font=f_txt, fill=INK)
-        draw.text((x + 10, yt + 56), f"with MIS:  w{dr._sub('', s)} · f / p{dr._sub('', s)} = "
+        draw.text((x + 10, yt + 56), f"with MIS:  w{dr.subscript('', s)} · f / p{dr.subscript('', s)} = "
                   f"{w:.3g} × {u:.3g} = {w * u:.3g}", font=f_txt, fill=INK)
         draw.text((x + 10, yt + 82), "(f / p: the estimate of the path's pixel, W·m⁻¹·rad⁻¹)",
                   font=font(14), fill=MUTED)
@@ -928,19 +874,19 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
     x = 32 + 2 * (pw + gx)
     y = y0
     draw.text((x, y), "As the edge shrinks", font=f_t, fill=INK)
-    draw.text((x, y + 32), f"the short path, {_x(1)} and {_x(2)} slid into the corner"
+    draw.text((x, y + 32), f"the short path, {vertex_name(1)} and {vertex_name(2)} slid into the corner"
               if data["sweep"] is not None else "", font=f_n, fill=(70, 70, 70))
     if data["sweep"] is None:
-        _hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph),
-                   "no lit corner in view of the camera", font(18))
+        hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph),
+                  "no lit corner in view of the camera", font(18))
     else:
         plot = _sweep_plot(data, (sweep_w, ph + 10 + bar_h))
         img.paste(plot, (x, y + 64))
         yt = y + 64 + ph + 10 + bar_h + 4
         sw = data["sweep"]
         lo, hi = float(sw["weighted"].min()), float(sw["weighted"].max())
-        _paragraph(draw, (x + 10, yt), f"f / p{dr._sub('', s)} grows like 1 / ‖{_x(1)} − {_x(2)}‖, "
-                   f"w{dr._sub('', s)} falls like ‖{_x(1)} − {_x(2)}‖; their product stays between "
+        _paragraph(draw, (x + 10, yt), f"f / p{dr.subscript('', s)} grows like 1 / ‖{vertex_name(1)} − {vertex_name(2)}‖, "
+                   f"w{dr.subscript('', s)} falls like ‖{vertex_name(1)} − {vertex_name(2)}‖; their product stays between "
                    f"{lo:.2g} and {hi:.2g}.", f_txt, sweep_w - 20)
     return img
 
@@ -999,7 +945,7 @@ def _with_inset(scene, canvas, tf, nums, s):
     mag = size / (2 * half) / tf.scale
     d.text((ox + 8, oy + size - 8), f"×{mag:.0f}", font=font(16, bold=True), fill=INK, anchor="ld",
            stroke_width=3, stroke_fill=BACKGROUND)
-    d.text((ox + size - 8, oy + size - 8), f"‖{_x(s - 1)} − {_x(s)}‖ = {r:.2g}", font=font(15),
+    d.text((ox + size - 8, oy + size - 8), f"‖{vertex_name(s - 1)} − {vertex_name(s)}‖ = {r:.2g}", font=font(15),
            fill=INK, anchor="rd", stroke_width=3, stroke_fill=BACKGROUND)
     return out
 
@@ -1015,16 +961,16 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
 
     ``length`` is the length of the example path of ``all_techniques.png`` and, by
     default, the longest row K of the table (``max_length`` overrides K).  The table
-    comes from one :func:`~flatland.render.render_bpt` call over k = 1 … K with
+    comes from one :func:`~flatland.integrators.bpt.render_bpt` call over k = 1 … K with
     ``spp`` samples per pixel; the other two figures from a few sampled or
     constructed paths (fixed seeds derived from ``seed``).  Returns the paths written.
     """
-    from .render import _check_settings, _heuristic, render_bpt
+    from ..integrators.bpt import check_settings, heuristic_code, render_bpt
 
     K = length if max_length is None else max_length
-    _check_settings(length, spp, seed)
-    _check_settings(K, spp, seed)
-    _heuristic(mis, beta)
+    check_settings(length, spp, seed)
+    check_settings(K, spp, seed)
+    heuristic_code(mis, beta)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise SceneError("--out", f"{str(out)!r} is a file; give a directory")
