@@ -39,29 +39,46 @@ _splats = rules.splats.py_func
 _sample_count = rules.sample_count.py_func
 _path_obstacle = rules.path_obstacle.py_func
 
-#: obstacle code → why a technique cannot sample a path ({s}, {t}, {a} = s − 1 filled in)
+_SUBSCRIPT = str.maketrans("0123456789-", "₀₁₂₃₄₅₆₇₈₉₋")
+
+
+def subscript(name: str, i) -> str:
+    """``name`` with ``i`` as a subscript: subscript("w", 2) = "w₂"."""
+    return name + str(i).translate(_SUBSCRIPT)
+
+
+def vertex_name(i) -> str:
+    """The name of path vertex i: x₀, x₁, …"""
+    return subscript("x", i)
+
+
+#: obstacle code → why a technique cannot sample a path, briefly ({a}, {b}: the
+#: connection's ends x_{s−1}, x_s), and the reason behind it
 PATH_REASONS = {
-    rules.POINT_LIGHT_CANNOT_BE_HIT: "s = 0 must hit the light with the camera sub-path, and "
-                                     "x_0 is a point light, which no ray can hit",
-    rules.PINHOLE_CANNOT_BE_HIT: "t = 0 must hit the lens with the light sub-path, and the "
-                                 "camera is a pinhole, which no ray can hit",
-    rules.DELTA_AT_LIGHT_END: "its connection x_{a} x_{s} starts at x_{a}, which is specular "
-                              "(a mirror or a dielectric scatters in one direction only)",
-    rules.DELTA_AT_CAMERA_END: "its connection x_{a} x_{s} ends at x_{s}, which is specular "
-                               "(a mirror or a dielectric scatters in one direction only)",
-    rules.NOT_ENABLED: "this render does not run it",
+    rules.POINT_LIGHT_CANNOT_BE_HIT: ("a camera path cannot hit a point light",
+                                      "x₀ is a point: no ray hits it"),
+    rules.PINHOLE_CANNOT_BE_HIT: ("a light path cannot hit a pinhole",
+                                  "the pinhole is a point: no ray hits it"),
+    rules.DELTA_AT_LIGHT_END: ("{a} is specular: no connection there",
+                               "a mirror or a dielectric scatters into one direction only, "
+                               "which the connection to {b} misses"),
+    rules.DELTA_AT_CAMERA_END: ("{b} is specular: no connection there",
+                                "a mirror or a dielectric scatters into one direction only, "
+                                "which the connection from {a} misses"),
+    rules.NOT_ENABLED: ("not run in this render", "the render uses a subset of the techniques"),
 }
 
-#: obstacle code → why a technique cannot sample any path of a scene
+#: obstacle code → why a technique cannot sample any path of a scene (the same two parts)
 SCENE_REASONS = {
-    rules.POINT_LIGHT_CANNOT_BE_HIT: "the scene has only point lights, which no camera "
-                                     "sub-path can hit",
-    rules.PINHOLE_CANNOT_BE_HIT: "the camera is a pinhole, which no light sub-path can hit",
-    rules.DELTA_AT_LIGHT_END: "every surface is specular, so its connection has no smooth "
-                              "vertex to start at",
-    rules.DELTA_AT_CAMERA_END: "every surface is specular, so its connection has no smooth "
-                               "vertex to end at",
-    rules.NOT_ENABLED: "this render does not run it",
+    rules.POINT_LIGHT_CANNOT_BE_HIT: ("no area light: a camera path cannot hit a point light",
+                                      "the scene's lights are points, which no ray hits"),
+    rules.PINHOLE_CANNOT_BE_HIT: ("a pinhole camera: a light path cannot hit it",
+                                  "the pinhole is a point, which no ray hits"),
+    rules.DELTA_AT_LIGHT_END: ("no non-delta surface to connect at",
+                               "every surface is a mirror or a dielectric"),
+    rules.DELTA_AT_CAMERA_END: ("no non-delta surface to connect at",
+                                "every surface is a mirror or a dielectric"),
+    rules.NOT_ENABLED: ("not run in this render", "the render uses a subset of the techniques"),
 }
 
 
@@ -107,12 +124,12 @@ class Technique:
     def title(self) -> str:
         """One line on what the technique does, for figure panels."""
         return {
-            "hits the light": "path tracing: the camera sub-path hits the light",
-            "hits the lens": "light tracing: the light sub-path hits the lens",
-            "light tracing": "light tracing: a light vertex connects to the camera",
-            "next event": "next event: a camera vertex connects to the light",
-            "VPL": "VPL: a light vertex lights the camera ray's first hit",
-            "connection": "connection: a light and a camera sub-path join",
+            "hits the light": "path tracing: the camera path hits the light",
+            "hits the lens": "light tracing: the light path hits the lens",
+            "light tracing": "light tracing: connect to the camera",
+            "next event": "next event: connect to the light",
+            "VPL": "VPL: a light vertex lights the camera ray's hit",
+            "connection": "connection: join a light and a camera sub-path",
         }[self.name]
 
     @property
@@ -143,15 +160,18 @@ class Technique:
         return self.obstacle(delta, point_light, pinhole) == rules.CAN_SAMPLE
 
     def why_not(self, delta, point_light: bool, pinhole: bool) -> str | None:
-        """Why it cannot sample that path, in a sentence; None if it can."""
+        """Why it cannot sample that path, briefly; None if it can."""
         return self.reason(self.obstacle(delta, point_light, pinhole))
 
-    def reason(self, code: int, scene: bool = False) -> str | None:
-        """The sentence for an obstacle code (of a path, or of a whole ``scene``)."""
+    def reason(self, code: int, scene: bool = False, explain: bool = False) -> str | None:
+        """Why it cannot sample a path (or, ``scene``, any path of the scene) for an
+        obstacle code: briefly, or with the reason behind it (``explain``); None for
+        CAN_SAMPLE."""
         if code == rules.CAN_SAMPLE:
             return None
-        text = (SCENE_REASONS if scene else PATH_REASONS)[code]
-        return text.format(s=self.s, t=self.t, a=self.s - 1)
+        brief, behind = (SCENE_REASONS if scene else PATH_REASONS)[code]
+        text = f"{brief} ({behind})" if explain else brief
+        return text.format(a=vertex_name(self.s - 1), b=vertex_name(self.s))
 
 
 def techniques(length: int) -> tuple[Technique, ...]:
@@ -183,7 +203,7 @@ def can_sample_scene(scene, length: int) -> np.ndarray:
     return scene_obstacles(scene, length) == rules.CAN_SAMPLE
 
 
-def why_not_in_scene(scene, length: int) -> list[str | None]:
+def why_not_in_scene(scene, length: int, explain: bool = False) -> list[str | None]:
     """For each technique s, why it samples nothing in ``scene`` (None where it may)."""
-    return [t.reason(int(c), scene=True)
+    return [t.reason(int(c), scene=True, explain=explain)
             for t, c in zip(techniques(length), scene_obstacles(scene, length))]

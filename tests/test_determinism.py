@@ -60,7 +60,7 @@ def test_more_threads_than_cores_same_bits():
     """Six threads on this machine's cores, in a child process (the thread count is
     fixed when numba starts), against one thread here."""
     code = ("import sys, numpy as np; sys.path.insert(0, sys.argv[1]); "
-            "import test_determinism as t; from flatland.render import render_lengths; "
+            "import test_determinism as t; from flatland.integrators.bpt import render_lengths; "
             "sys.stdout.buffer.write(t._flatten(render_lengths(t.SCENE, 1, 5, spp=40, seed=123)).tobytes())")
     here = os.path.dirname(os.path.abspath(__file__))
     env = dict(os.environ, NUMBA_NUM_THREADS="6")

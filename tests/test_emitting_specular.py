@@ -19,7 +19,7 @@ import pytest
 
 from flatland import Camera, Material, Scene, Shape
 from flatland.reference.furnace import furnace_value
-from flatland.render import render_bpt
+from flatland.integrators.bpt import render_bpt
 
 from stats import assert_image_matches
 
