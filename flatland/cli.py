@@ -166,6 +166,7 @@ def _techniques(args) -> int:
 def _render(args) -> int:
     from .output import save_result
     from .integrators.bpt import render_techniques
+    from .technique import Technique
 
     _check_out(args.out)
     scene = _load(args)
@@ -177,15 +178,16 @@ def _render(args) -> int:
         print(f"{scene.name}: length {result.length}, {result.spp} spp, seed {result.seed}, "
               f"{result.seconds:.2f} s")
         P = result.unweighted.shape[1]
-        print(f"  {'':10} {'unweighted':>22} {'weighted (' + result.mis + ')':>22}")
+        print(f"  {'':26} {'unweighted':>22} {'weighted (' + result.mis + ')':>22}")
         for i, s in enumerate(result.s):
             u, w = result.unweighted[i], result.weighted[i]
             eu = (result.unweighted_stderr[i] ** 2).sum() ** 0.5 / P
             ew = (result.weighted_stderr[i] ** 2).sum() ** 0.5 / P
-            tag = "" if result.can_sample[i] else "   (cannot sample)"
-            print(f"  s={s:2d} t={result.t[i]:2d} {u.mean():12.6g} ± {eu:<8.2g} {w.mean():12.6g} ± {ew:<8.2g}{tag}")
+            tag = "" if result.can_sample[i] else f"   cannot sample: {result.why_not[i]}"
+            label = Technique(result.length, int(s)).label
+            print(f"  {label:26} {u.mean():12.6g} ± {eu:<8.2g} {w.mean():12.6g} ± {ew:<8.2g}{tag}")
         err = (result.image_stderr ** 2).sum() ** 0.5 / P
-        print(f"  combined   {result.image.mean():12.6g} ± {err:.2g}")
+        print(f"  {'combined':26} {result.image.mean():12.6g} ± {err:.2g}")
         if result.mis == "none":
             print("  (--mis none: every weight is 1, so the 'combined' sum counts each path once per "
                   "technique that can sample it; it is not an estimate of the image)")

@@ -17,24 +17,11 @@ from PIL import Image
 
 from .figures.page import BACKGROUND
 from .figures.strips import Strip, auto_white, strip_figure
+from .technique import Technique
 
 
 def _mean_note(values, stderr):
     return f"mean {values.mean():.4g} ± {np.sqrt((stderr ** 2).sum()) / len(values):.2g}"
-
-
-def technique_label(s: int, t: int) -> str:
-    """The course's name for technique (s, t)."""
-    name = ""
-    if s == 0:
-        name = "  (hits light)"
-    elif t == 1:
-        name = "  (light tracing)"
-    elif t == 0:
-        name = "  (hits lens)"
-    elif s == 1:
-        name = "  (next event)"
-    return f"s={s} t={t}{name}"
 
 
 def technique_strips(result, which: str = "unweighted") -> list[Strip]:
@@ -43,16 +30,16 @@ def technique_strips(result, which: str = "unweighted") -> list[Strip]:
     for i, s in enumerate(result.s):
         values = getattr(result, which)[i] if result.can_sample[i] else None
         err = getattr(result, which + "_stderr")[i]
-        note = "" if values is None else _mean_note(values, err)
-        out.append(Strip(technique_label(int(s), int(result.t[i])), values, note))
+        note = result.why_not[i] if values is None else _mean_note(values, err)
+        out.append(Strip(Technique(result.length, int(s)).label, values, note))
     return out
 
 
 def weight_strips(result) -> list[Strip]:
     """Per-pixel MIS weight (weighted / unweighted) of each technique, in [0, 1]."""
     w = result.weights
-    return [Strip(technique_label(int(s), int(result.t[i])), w[i] if result.can_sample[i] else None,
-                  "" if not result.can_sample[i] else f"share {result.shares[i].mean():.2f}")
+    return [Strip(Technique(result.length, int(s)).label, w[i] if result.can_sample[i] else None,
+                  result.why_not[i] if not result.can_sample[i] else f"share {result.shares[i].mean():.2f}")
             for i, s in enumerate(result.s)]
 
 

@@ -39,7 +39,7 @@ _splats = rules.splats.py_func
 _sample_count = rules.sample_count.py_func
 _path_obstacle = rules.path_obstacle.py_func
 
-_SUBSCRIPT = str.maketrans("0123456789-", "₀₁₂₃₄₅₆₇₈₉₋")
+_SUBSCRIPT = str.maketrans("0123456789+-−", "₀₁₂₃₄₅₆₇₈₉₊₋₋")
 
 
 def subscript(name: str, i) -> str:
@@ -174,7 +174,7 @@ class Technique:
         return text.format(a=vertex_name(self.s - 1), b=vertex_name(self.s))
 
 
-def techniques(length: int) -> tuple[Technique, ...]:
+def techniques_of_length(length: int) -> tuple[Technique, ...]:
     """The k + 2 techniques s = 0 … k+1 of path length k."""
     return tuple(Technique(length, s) for s in range(length + 2))
 
@@ -195,7 +195,7 @@ def scene_obstacles(scene, length: int) -> np.ndarray:
     smooth = any(m.type in ("diffuse", "glossy") for m in mats)
     delta = np.zeros(length + 1, dtype=bool)
     delta[1:length] = not smooth
-    return np.array([t.obstacle(delta, point_light, pinhole) for t in techniques(length)])
+    return np.array([t.obstacle(delta, point_light, pinhole) for t in techniques_of_length(length)])
 
 
 def can_sample_scene(scene, length: int) -> np.ndarray:
@@ -206,4 +206,4 @@ def can_sample_scene(scene, length: int) -> np.ndarray:
 def why_not_in_scene(scene, length: int, explain: bool = False) -> list[str | None]:
     """For each technique s, why it samples nothing in ``scene`` (None where it may)."""
     return [t.reason(int(c), scene=True, explain=explain)
-            for t, c in zip(techniques(length), scene_obstacles(scene, length))]
+            for t, c in zip(techniques_of_length(length), scene_obstacles(scene, length))]

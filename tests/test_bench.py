@@ -32,3 +32,5 @@ def test_bench_quick_reports_every_section(tmp_path):
     st = res["startup"]
     for run in ("first_ever", "warm", "warm_512_pixels"):
         assert st[run]["wall_seconds"] > 0 and st[run]["peak_memory_mb"] > 0
+    assert [(m["pixels"], m["length"]) for m in st["memory"]] == [(1024, 16), (16384, 4), (16384, 16)]
+    assert all(m["peak_memory_mb"] > 0 for m in st["memory"])

@@ -139,7 +139,7 @@ def corner_path(sd, r):
 
 
 def measurement(sd, X):
-    """f_j(x̄) = Le G01 f_s G12 f_s G23 W_e, from CONVENTIONS.md."""
+    """f_j(x̄) = Le G01 f_s G12 f_s G23 W_e, from docs/conventions.md."""
     n = [sd.seg_n[FAR], sd.seg_n[WALL], sd.seg_n[FLOOR], sd.cam_dir]
     w = (X[2] - X[3]) / np.linalg.norm(X[2] - X[3])
     we = 1.0 / (sd.cam_du * (w @ sd.cam_dir) ** 3)

@@ -183,8 +183,13 @@ def startup() -> dict:
         warm = min((_child(args, cache) for _ in range(3)), key=lambda r: r["wall_seconds"])
         api = min((_child([], cache, _API) for _ in range(3)), key=lambda r: r["wall_seconds"])
         big = _child(args[:-1] + ["--pixels", "512", "--quiet"], cache)
+        # memory against image size and path length (light paths splat anywhere)
+        memory = [dict(pixels=P, length=k, **_child(["render", "cornell", "--length", str(k),
+                                                      "--spp", "2", "--pixels", str(P), "--quiet"],
+                                                     cache))
+                  for P, k in ((1024, 16), (16384, 4), (16384, 16))]
     return {"command": "flatland " + " ".join(args), "first_ever": cold, "warm": warm,
-            "warm_api": api, "warm_512_pixels": big}
+            "warm_api": api, "warm_512_pixels": big, "memory": memory}
 
 
 def run(quick: bool = False, progress: bool = True) -> dict:
@@ -246,6 +251,11 @@ def report(r: dict) -> str:
                  f"peak {st['warm_api']['peak_memory_mb']:.0f} MB"] if "warm_api" in st else []),
               f"  warm run at 512 pixels: {st['warm_512_pixels']['wall_seconds']:.2f} s, "
               f"peak {st['warm_512_pixels']['peak_memory_mb']:.0f} MB (target < 500 MB)"]
+    if "memory" in st:
+        lines.append("  peak memory of `flatland render cornell --spp 2 --pixels P --length k` "
+                     "(target at P = 16,384, k = 16: ≤ 300 MB):")
+        lines += [f"    P = {m['pixels']:6,d}, k = {m['length']:2d}: {m['peak_memory_mb']:5.0f} MB, "
+                  f"{m['wall_seconds']:.2f} s" for m in st["memory"]]
     return "\n".join(lines)
 
 

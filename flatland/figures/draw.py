@@ -32,6 +32,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from ..scene import Scene
+from ..technique import subscript, vertex_name
 from .page import BACKGROUND, INK, font
 
 # --- colours (RGB) -------------------------------------------------------------------
@@ -439,17 +440,6 @@ def _seg_dist(p, a, b) -> float:
     return float(np.hypot(*(a + t * e - p)))
 
 
-_SUBSCRIPT = str.maketrans("0123456789+-−", "₀₁₂₃₄₅₆₇₈₉₊₋₋")
-
-
-def subscript(name: str, i) -> str:
-    """``name`` with ``i`` as a subscript: subscript("w", 2) = "w₂"."""
-    return name + str(i).translate(_SUBSCRIPT)
-
-
-def vertex_name(i) -> str:
-    """The name of path vertex i: x₀, x₁, …"""
-    return subscript("x", i)
 
 
 def _text_halo(draw, xy, text, f, color, halo):

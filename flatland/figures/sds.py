@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..output import technique_label
+from ..technique import Technique, techniques_of_length
 from ..scene import Camera, PointLight, Scene, compile_scene
 from . import draw as dr
 from .draw import vertex_name
@@ -81,7 +81,7 @@ def _lamp(scene: Scene):
 
 
 def lamp_power(scene: Scene) -> float:
-    """Φ = 2 · Le · length · sides of the scene's segment lamp (CONVENTIONS.md)."""
+    """Φ = 2 · Le · length · sides of the scene's segment lamp (docs/conventions.md)."""
     _, sh, m = _lamp(scene)
     a, b = sh.segments()
     length = float(np.hypot(*(b - a).T).sum())
@@ -717,23 +717,13 @@ def _num(v, fmt=".2f") -> str:
 
 #: why each technique of L S D S E fails (point light, pinhole): (s, short, reason)
 def technique_reasons(k: int = CAUSTIC_LENGTH) -> list[tuple[int, str, str]]:
+    delta = np.zeros(k + 1, bool)
+    delta[[1, k - 1]] = True    # x₁ and x_{k−1} on the water
     out = []
-    kinds = ["L", "S", "D", "S", "E"]
-    for s in range(k + 2):
-        t = k + 1 - s
-        if s == 0:
-            out.append((s, f"s = 0, t = {t}  (path tracing, hits the light)",
-                        "the camera path must hit the light: a point light has no area"))
-        elif t == 0:
-            out.append((s, f"s = {s}, t = 0  (hits the lens)",
-                        "the light path must hit the lens: a pinhole has no area"))
-        else:
-            a, b = s - 1, s
-            spec = [i for i in (a, b) if kinds[i] == "S"]
-            which = " and ".join(vertex_name(i) for i in spec)
-            name = {1: "next event", k: "light tracing"}.get(s, "connection")
-            out.append((s, f"s = {s}, t = {t}  ({name})",
-                        f"connects {vertex_name(a)}–{vertex_name(b)}: {which} is on the water, specular"))
+    for technique in techniques_of_length(k):
+        s, t = technique.s, technique.t
+        why = technique.reason(technique.obstacle(delta, point_light=True, pinhole=True), explain=True)
+        out.append((s, f"s = {s}, t = {t}  ({technique.name})", why))
     return out
 
 
@@ -978,7 +968,7 @@ def _zero_row_label(row) -> str:
         return "BPT image, all lengths"
     if row == "mis":
         return "k = 4, MIS combined"
-    return "k = 4, " + technique_label(row, CAUSTIC_LENGTH + 1 - row).replace("  ", " ")
+    return "k = 4, " + Technique(CAUSTIC_LENGTH, row).label.replace("  ", " ")
 
 
 def _zero_column(img, d, xy, title: str, bpt, key: str, rows, row_h: int, size, mask):

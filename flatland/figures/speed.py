@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from ..technique import Technique, can_sample_scene
 from ..scene import Scene, compile_scene
 from .gallery import jsonable
 from .page import BACKGROUND, INK, MUTED, WARN, font, mpl_figure, mpl_image, paragraph
@@ -180,15 +181,13 @@ def rel_rms(stderr, ref) -> float:
 
 def configurations(scene: Scene, k: int, K: int = MAX_LENGTH) -> list[dict]:
     """What is measured: per-technique (length k), MIS (length k), full-image methods."""
-    from ..output import technique_label
-    from ..integrators.bpt import can_sample
-    able = can_sample(scene, k)
+    able = can_sample_scene(scene, k)
     out = []
     for s in range(k + 2):
         if not able[s]:
             continue
         out.append(dict(key=f"k{k}_s{s}", group="length", s=s, t=k + 1 - s,
-                        label=technique_label(s, k + 1 - s).replace("  ", " "),
+                        label=Technique(k, s).label.replace("  ", " "),
                         kmin=k, kmax=k, techniques=(lambda kk, ss, s=s: ss == s),
                         independent=True, mis="balance"))
     for mis in ("balance", "power"):

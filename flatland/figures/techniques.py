@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
+from ..technique import Technique
 from ..errors import SceneError
 from ..reference.contribution import measurement_contribution, path_numbers
 from ..reference.mis import direction_and_distance
@@ -392,37 +393,6 @@ def _on(sd, i, p):
 # words
 # =====================================================================================
 
-def technique_title(s: int, k: int) -> str:
-    """The course's name for technique s of a length-k path."""
-    t = k + 1 - s
-    if s == 0:
-        return "path tracing: the camera path hits the light"
-    if t == 0:
-        return "light tracing: the light path hits the lens"
-    if t == 1:
-        return "light tracing: connect to the camera"
-    if s == 1:
-        return "next event: connect to the light"
-    if t == 2:
-        return "VPL: a light vertex lights the camera ray's hit"
-    return "connect a light and a camera sub-path"
-
-
-def technique_short(s: int, k: int) -> str:
-    t = k + 1 - s
-    if s == 0:
-        return "hits the light"
-    if t == 0:
-        return "hits the lens"
-    if t == 1:
-        return "light tracing"
-    if s == 1:
-        return "next event"
-    if t == 2:
-        return "VPL"
-    return "connection"
-
-
 def not_importance_sampled(s: int, k: int) -> str:
     """The factors of f_j that technique s leaves to chance (the connection's, or Le / W_e)."""
     t = k + 1 - s
@@ -433,18 +403,6 @@ def not_importance_sampled(s: int, k: int) -> str:
     left = f"Le({vertex_name(0)})" if s == 1 else f"fₛ({vertex_name(s - 1)})"
     right = "Wₑ" if t == 1 else f"fₛ({vertex_name(s)})"
     return f"{left} · G({vertex_name(s - 1)}↔{vertex_name(s)}) · {right}"
-
-
-def cannot_sample_reason(scene: Scene, s: int, k: int, path=None) -> str:
-    """Why technique s cannot sample (this path or any path of this scene)."""
-    t = k + 1 - s
-    if s == 0:
-        return "a camera path cannot hit a point light"
-    if t == 0:
-        return "a light path cannot hit a pinhole"
-    if path is not None:
-        return f"{vertex_name(s - 1)} or {vertex_name(s)} is specular: no connection there"
-    return "no non-delta surface to connect at"
 
 
 def heuristic_name(mis: str, beta: float) -> str:
@@ -568,12 +526,12 @@ def _table_row(img, draw, lay: _TableLayout, y: int, r, scene: Scene, white: flo
     weights = r.weights
     for i, s in enumerate(r.s):
         x = lay.x(int(s))
-        draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {technique_short(int(s), k)}", f_small,
+        draw.text((x, y + 2), _fit(f"t = {int(r.t[i])} · {Technique(k, int(s)).name}", f_small,
                                    cell_w), font=f_small, fill=INK)
         if not r.can_sample[i]:
             hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
             draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
-            _paragraph(draw, (x, yw + weight_h + 3), cannot_sample_reason(scene, int(s), k),
+            _paragraph(draw, (x, yw + weight_h + 3), r.why_not[i],
                        f_tiny, cell_w, fill=MUTED, spacing=1.15)
             continue
         img.paste(strip_image(r.unweighted[i], cell_w, strip_h, white), (x, ys))
@@ -678,7 +636,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
         t = k + 1 - s
         able = bool(ex["can_sample"][s])
         draw.text((x, y), f"s = {s}, t = {t}", font=f_t, fill=INK if able else MUTED)
-        draw.text((x, y + 30), technique_title(s, k), font=f_n, fill=(70, 70, 70) if able else MUTED)
+        draw.text((x, y + 30), Technique(k, s).title, font=f_n, fill=(70, 70, 70) if able else MUTED)
         canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
         d = ImageDraw.Draw(canvas)
         if able:
@@ -706,7 +664,7 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
                 draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
         else:
             draw.text((x, yf), f"w{dr.subscript('', s)} = 0", font=f_w, fill=MUTED)
-            draw.text((x, yf + 36), "cannot sample this path: " + cannot_sample_reason(scene, s, k, ex),
+            draw.text((x, yf + 36), "cannot sample this path: " + ex["why_not"][s],
                       font=f_s, fill=MUTED)
             if note:
                 draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)

@@ -52,6 +52,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..technique import can_sample_scene, techniques_of_length
 from ..errors import SceneError
 from ..integrators.bpt import TechniqueImages, heuristic_code, render_techniques
 from ..scene import Material, PointLight, Scene, Shape, compile_scene
@@ -312,7 +313,7 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
         if (found | ~wanted).all() or pairs >= max_pairs:
             break
         pairs = max_pairs       # one more, larger batch (it repeats the first: same streams)
-    counts = np.array([P if k + 1 - s <= 1 else 1 for s in range(S)], dtype=np.int64)
+    counts = np.array([tq.sample_count(P) for tq in techniques_of_length(k)], dtype=np.int64)
     out = {s: [] for s in range(S)}
     found = {}
     for s in range(S):
@@ -385,6 +386,7 @@ class _Accumulator:
             unweighted=est["unweighted"][0], unweighted_stderr=est["unweighted"][1],
             weighted=est["weighted"][0], weighted_stderr=est["weighted"][1],
             image=est["image"][0], image_stderr=est["image"][1], can_sample=f.can_sample,
+            obstacle=f.obstacle,
             samples=self.samples, mis=f.mis, beta=f.beta, seconds=self.seconds,
             extra=dict(passes=passes))
 
@@ -620,11 +622,10 @@ class InspectorState:
     @property
     def pixel_paths(self) -> PixelPaths:
         if self._pixel_paths is None:
-            from ..integrators.bpt import can_sample
             self._pixel_paths = compute_pixel_paths(
                 self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
                 self.paths_per_technique, max_pairs=self.max_pairs,
-                can_sample=can_sample(self.scene, self.length))
+                can_sample=can_sample_scene(self.scene, self.length))
         return self._pixel_paths
 
     def visible_paths(self) -> list[SamplePath]:
@@ -644,9 +645,8 @@ class InspectorState:
     def suggest_pixel(self, candidates: int = 5) -> int:
         """A pixel worth inspecting: among a few evenly spread, lit pixels, the one where the
         most techniques that can sample the scene found a path (ties: the brightest)."""
-        from ..integrators.bpt import can_sample
         im = self.images()
-        P, able = self.n_pixels, can_sample(self.scene, self.length)
+        P, able = self.n_pixels, can_sample_scene(self.scene, self.length)
         order = np.argsort(-im.image, kind="stable")
         lit = order[:max(1, P // 2)]
         picks = sorted({int(lit[int(q)]) for q in np.linspace(0, len(lit) - 1, candidates)})

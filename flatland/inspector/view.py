@@ -44,6 +44,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 from matplotlib.widgets import RadioButtons, Slider
 
+from ..technique import Technique
 from ..figures.draw import (CAMERA, CAMERA_FILL, CAMERA_PATH, CONNECTION, DIELECTRIC, DIFFUSE,
                             EMITTER, EMITTER_EDGE, GLOSSY, GLOW, LIGHT_PATH, MIRROR)
 from ..figures.page import BACKGROUND, INK, MUTED
@@ -60,20 +61,6 @@ WARM, COOL, DARK = _rgb(LIGHT_PATH), _rgb(CAMERA_PATH), _rgb(CONNECTION)
 ACCENT = (0.85, 0.1, 0.45)          # the selected pixel, everywhere
 WEIGHT_CMAP = "viridis"
 MONO = "DejaVu Sans Mono"
-
-def technique_name(k: int, s: int) -> str:
-    """What technique s of length k is called in the course."""
-    t = k + 1 - s
-    if s == 0:
-        return "hits the light"
-    if t == 0:
-        return "hits the lens"
-    if t == 1:
-        return "light tracing"
-    if s == 1:
-        return "next event"
-    return "bidirectional"
-
 
 def _halo(width=3.0):
     return [patheffects.withStroke(linewidth=width, foreground=BG)]
@@ -326,7 +313,7 @@ class InspectorView:
                                        facecolor=(0.93, 0.93, 0.91), edgecolor=(0.72, 0.72, 0.7),
                                        hatch="///", lw=0.5, zorder=1))
                 if row["kind"] == "unweighted":
-                    ax.text(P / 2, 0.5 * (row["y0"] + row["y1"]), "cannot sample this scene",
+                    ax.text(P / 2, 0.5 * (row["y0"] + row["y1"]), "cannot sample: " + im.why_not[s],
                             ha="center", va="center", fontsize=11, color=GREY, zorder=2,
                             path_effects=_halo(3))
                 continue
@@ -536,7 +523,7 @@ class InspectorView:
         st = self.state
         tech = "all techniques" if st.technique is None else \
             f"technique s={st.technique}, t={st.length + 1 - st.technique}: " \
-            f"{technique_name(st.length, st.technique)}"
+            f"{Technique(st.length, st.technique).name}"
         self.title.set_text(f"{st.scene.name} · length k = {st.length} · {tech}")
         state = "refining…" if not st.done else "done"
         self.status.set_text(f"{im.spp} spp in {len(st.passes)} passes, {im.seconds:.2f} s · {state} · "
@@ -630,7 +617,7 @@ class Inspector:
         self.tech_radio = RadioButtons(ax, labels, active=active, activecolor=ACCENT,
                                        label_props=dict(fontsize=[12], family=[MONO]))
         for s, lab in enumerate(self.tech_radio.labels[1:]):
-            ax.text(lab.get_position()[0], lab.get_position()[1], "\n" + technique_name(k, s),
+            ax.text(lab.get_position()[0], lab.get_position()[1], "\n" + Technique(k, s).name,
                     transform=ax.transAxes, fontsize=10, color=GREY, va="top", ha="left",
                     linespacing=0.9)
             lab.set_va("bottom")

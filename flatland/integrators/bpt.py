@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SceneError
+from ..kernels.technique import CAN_SAMPLE, NOT_ENABLED
+from ..technique import Technique, scene_obstacles, techniques_of_length
 from ..scene import Scene, compile_scene
 
 #: pixel-samples per kernel call; a fixed constant so that the way a render is cut
@@ -54,11 +56,18 @@ class TechniqueImages:
     image: np.ndarray
     image_stderr: np.ndarray
     can_sample: np.ndarray
+    obstacle: np.ndarray
     samples: np.ndarray
     mis: str
     beta: float
     seconds: float
     extra: dict = field(default_factory=dict)
+
+    @property
+    def why_not(self) -> list:
+        """Why each technique cannot sample any path of the scene (None where it can)."""
+        return [Technique(self.length, int(s)).reason(int(c), scene=True)
+                for s, c in zip(self.s, self.obstacle)]
 
     @property
     def weights(self) -> np.ndarray:
@@ -76,7 +85,7 @@ class TechniqueImages:
         return dict(s=self.s, t=self.t, unweighted=self.unweighted,
                     unweighted_stderr=self.unweighted_stderr, weighted=self.weighted,
                     weighted_stderr=self.weighted_stderr, image=self.image,
-                    image_stderr=self.image_stderr, can_sample=self.can_sample,
+                    image_stderr=self.image_stderr, can_sample=self.can_sample, obstacle=self.obstacle,
                     samples=self.samples, length=self.length, spp=self.spp, seed=self.seed,
                     scene=self.scene, mis=self.mis, beta=self.beta, seconds=self.seconds,
                     **self.extra)
@@ -100,25 +109,6 @@ class BPTImages:
         return next(r for r in self.lengths if r.length == k)
 
 
-def can_sample(scene: Scene, length: int) -> np.ndarray:
-    """Which techniques s = 0 … k+1 can sample some length-k path of the scene at all."""
-    has_area_light = any(scene.materials[m].emission > 0 for sh in scene.shapes for m in sh.materials)
-    has_lens = scene.camera.type == "thin_lens"
-    has_smooth = any(scene.materials[m].type in ("diffuse", "glossy")
-                     for sh in scene.shapes for m in sh.materials)
-    out = np.zeros(length + 2, dtype=bool)
-    for s in range(length + 2):
-        t = length + 1 - s
-        if s == 0:
-            out[s] = has_area_light
-        elif t == 0:
-            out[s] = has_lens
-        else:
-            # a connection between two sub-path end points: a surface end point must scatter smoothly
-            out[s] = has_smooth or (s == 1 and t == 1)
-    return out
-
-
 def check_settings(length: int, spp: int, seed: int, max_length: int = 64):
     """Raise :class:`SceneError` (naming the option) unless length, spp and seed are valid."""
     if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or not 1 <= length <= max_length:
@@ -130,18 +120,19 @@ def check_settings(length: int, spp: int, seed: int, max_length: int = 64):
 
 
 def technique_mask(kmax: int, techniques=None) -> np.ndarray:
-    """enabled[k, s] for k ≤ kmax: all techniques, or those for which techniques(k, s) is true.
+    """enabled[k, s] for 1 ≤ k ≤ kmax: all techniques, or those for which techniques(k, s)
+    is true (row k = 0, no path, stays False).
 
     Presets: ``"pt"`` (path tracing with next-event estimation: s ≤ 1),
     ``"lt"`` (light tracing: t ≤ 1), or a callable (k, s) → bool.
     """
-    presets = {"pt": lambda k, s: s <= 1, "lt": lambda k, s: k + 1 - s <= 1}
+    presets = {"pt": lambda k, s: s <= 1, "lt": lambda k, s: Technique(k, s).splats}
     if isinstance(techniques, str):
         if techniques not in presets:
             raise SceneError("techniques", f"unknown preset {techniques!r}; expected one of {', '.join(presets)}")
         techniques = presets[techniques]
     mask = np.zeros((kmax + 1, kmax + 2), dtype=np.bool_)
-    for k in range(kmax + 1):
+    for k in range(1, kmax + 1):
         for s in range(k + 2):
             mask[k, s] = True if techniques is None else bool(techniques(k, s))
     return mask
@@ -274,10 +265,12 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
         S = k + 2
         s = np.arange(S)
         t = k + 1 - s
-        samples = np.where(t <= 1, spp * P, spp)
+        model = techniques_of_length(k)
+        obstacle = np.where(enabled[k, :S], scene_obstacles(scene, k), NOT_ENABLED)
+        samples = np.array([tq.sample_count(P) * spp for tq in model])
         est = np.zeros((4, S, P))   # unweighted, its stderr, weighted, its stderr
         for si in range(S):
-            src = splat[:, kk, t[si]] if t[si] <= 1 else tech[:, kk, si]
+            src = splat[:, kk, t[si]] if model[si].splats else tech[:, kk, si]
             est[0, si], est[1, si] = mean_and_stderr(src[0], src[1], samples[si])
             est[2, si], est[3, si] = mean_and_stderr(src[2], src[3], samples[si])
         image, image_err = combined_image(own[0, kk], own[1, kk], image_splat[0, kk],
@@ -285,7 +278,7 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
         out.append(TechniqueImages(
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
-            image=image, image_stderr=image_err, can_sample=can_sample(scene, k) & enabled[k, :S],
+            image=image, image_stderr=image_err, can_sample=obstacle == CAN_SAMPLE, obstacle=obstacle,
             samples=samples,
             mis=mis, beta=float(beta), seconds=seconds))
     Kn = max_length - min_length + 1

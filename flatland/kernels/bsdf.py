@@ -21,7 +21,7 @@ Materials (all two-sided):
 * Dielectric, ``ior`` η_b on the back, ``ior_outside`` η_f on the front.  Snell in
   the plane, η_o sin θ_o = η_t sin θ_t, and the exact unpolarized Fresnel
   reflectance F = (r_s² + r_p²)/2.  Reflection is chosen with probability F,
-  refraction with 1 − F.  In 2D the radiance invariant is L/η (CONVENTIONS.md), so
+  refraction with 1 − F.  In 2D the radiance invariant is L/η (docs/conventions.md), so
   the refracted *radiance* is scaled by η_o/η_t (one power, not two): a camera
   sub-path's weight for refraction is η_o/η_t, where η_o is the index on the side
   of wo.  A light sub-path carries flux, which refraction conserves up to 1 − F,

@@ -39,7 +39,7 @@ How a mistake is diagnosed
 The reference answers are flatland's: the MIS weights of paths sampled in the built-in
 scenes come from :func:`flatland.reference.mis.reference_weights`; the camera's
 importance and pixel from :func:`flatland.kernels.camera.camera_importance`; the
-other references are the formulas of CONVENTIONS.md, written once in the lesson's
+other references are the formulas of docs/conventions.md, written once in the lesson's
 module (``reference_<name>``).
 
 Figures

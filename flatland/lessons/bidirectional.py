@@ -12,6 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..technique import techniques_of_length
 from .diagnosis import (ExerciseError, as_number, call_exercise, first_index, first_seen, fmt,
                         fmt_args, say)
 
@@ -68,7 +69,7 @@ def mis_test_paths(per_scene: int = 12):
         for s, pos, seg, light in chosen:
             path = PathPdfs(sd, pos, seg, light)
             can = np.array([path.can_sample(q) for q in range(k + 2)])
-            counts = np.array([P if k + 1 - q <= 1 else 1 for q in range(k + 2)])
+            counts = np.array([tq.sample_count(P) for tq in techniques_of_length(k)])
             out.append(dict(scene=name, k=k, s=s, pos=pos, seg=seg, light=light,
                             p_fwd=path.fwd.copy(), p_rev=path.rev.copy(), delta=path.delta.copy(),
                             point_light=bool(path.point_light), pinhole=bool(path.pinhole),

@@ -168,7 +168,7 @@ def check_light_tracing_contribution(light_tracing_contribution) -> None:
     f = np.array([row[3] for row in rows])
     beta = np.array([row[4] for row in rows])
     why = ("β f_y G W_e with G = |cos θ_y| cos θ / r (one power of distance; θ is the angle at the "
-           "camera, from the view direction) and W_e = 1/(Δu cos³θ) in 2D (CONVENTIONS.md), so the "
+           "camera, from the view direction) and W_e = 1/(Δu cos³θ) in 2D (docs/conventions.md), so the "
            "value is β f_y |cos θ_y| / (r Δu cos²θ).")
     labels = {"cc": "cos θ", "cy": "|cos θ_y|", "r": "r", "du": "Δu", "P": "P",
               "f": "f_y", "b": "β", "th": "tan(φ/2)"}
@@ -233,7 +233,7 @@ def _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows):
     inside = wp >= 0
     conv = ("Pixel j covers u ∈ [−tan(φ/2) + jΔu, −tan(φ/2) + (j+1)Δu) on the image line at unit "
             "distance, u = (ω·r)/(ω·d) = tan θ with r = camera.right (d turned clockwise); "
-            "pixel 0 is the leftmost (CONVENTIONS.md).")
+            "pixel 0 is the leftmost (docs/conventions.md).")
     if not np.array_equal(gp[inside], wp[inside]):
         bad = inside & (gp != wp)
         i = first_index(bad)

@@ -23,7 +23,7 @@ def reference_geometry_term(x, nx, y, ny) -> float:
 
 
 def reference_angle_to_area(pdf_angle, cos_y, dist) -> float:
-    """p_A(y) = p_σ(ω) |cos θ_y| / ‖x − y‖ (CONVENTIONS.md)."""
+    """p_A(y) = p_σ(ω) |cos θ_y| / ‖x − y‖ (docs/conventions.md)."""
     return pdf_angle * abs(cos_y) / dist
 
 
@@ -69,7 +69,7 @@ def check_geometry_term(geometry_term) -> None:
     cy = np.array([row[5] for row in rows])
     r = np.array([row[6] for row in rows])
     labels = {"cx": "|cos θ_x|", "cy": "|cos θ_y|", "r": "‖x − y‖"}
-    planar = ("In the plane G = V |cos θ_x| |cos θ_y| / ‖x − y‖ (CONVENTIONS.md): a small "
+    planar = ("In the plane G = V |cos θ_x| |cos θ_y| / ‖x − y‖ (docs/conventions.md): a small "
               "segment dℓ at distance r subtends the angle |cos θ_y| dℓ / r, not dA / r² as in 3D.")
     known = {
         mistake_key(1, {"r": -1}): ("one power of distance too many: 1/r² instead of 1/r (that is the 3D "

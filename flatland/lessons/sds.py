@@ -8,37 +8,27 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..technique import Technique
 from .diagnosis import ExerciseError, call_exercise, first_index, fmt_args, say
 
 
 def reference_can_sample(s, delta, point_light, pinhole) -> bool:
-    """Whether technique s can produce a path with these delta flags (flags, not pdfs).
-
-    s = 0 must hit an emitter: impossible for a point light.  s = k+1 (t = 0) must
-    hit the lens: impossible for a pinhole.  Otherwise the connection edge
-    x_{s−1} x_s needs both end points non-delta.
-    """
-    k = len(delta) - 1
-    if s == 0:
-        return not point_light
-    if s == k + 1:
-        return not pinhole
-    return not delta[s - 1] and not delta[s]
+    """Whether technique s can produce a path with these delta flags (flags, not pdfs):
+    the technique model's rule (flatland/technique.py)."""
+    return Technique(len(delta) - 1, s).can_sample(delta, point_light, pinhole)
 
 
 def _why_can_sample(s, delta, point_light, pinhole) -> str:
     k = len(delta) - 1
-    t = k + 1 - s
+    technique = Technique(k, s)
+    t = technique.t
+    why_not = technique.reason(technique.obstacle(delta, point_light, pinhole), explain=True)
+    if why_not is not None:
+        return f"technique s = {s} (t = {t}) cannot sample it: {why_not}."
     if s == 0:
-        return ("s = 0 must hit the light with a camera sub-path: " +
-                ("impossible for a point light." if point_light else "possible for an area light."))
+        return "s = 0 must hit the light with a camera sub-path: possible for an area light."
     if s == k + 1:
-        return ("t = 0 must hit the lens with a light sub-path: " +
-                ("impossible for a pinhole." if pinhole else "possible for a thin lens."))
-    ends = [i for i in (s - 1, s) if delta[i]]
-    if ends:
-        return (f"technique s = {s} (t = {t}) connects x_{s - 1} to x_{s}, and "
-                + " and ".join(f"x_{i}" for i in ends) + " is a delta vertex (mirror or glass).")
+        return "t = 0 must hit the lens with a light sub-path: possible for a thin lens."
     return (f"technique s = {s} (t = {t}) connects x_{s - 1} to x_{s}, both non-delta" +
             (" (deltas elsewhere on the path are no obstacle)" if delta.any() else "") +
             (": a point light is a delta in position, not in direction, so a connection from it works"

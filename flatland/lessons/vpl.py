@@ -83,7 +83,7 @@ def check_vpl_contribution(vpl_contribution) -> None:
     if not np.allclose(got[free], wanted_free, rtol=RTOL, atol=0):
         labels = {"ry": "ρ_y", "rx": "ρ_x", "cy": "|cos θ_y|", "cx": "|cos θ_x|", "r": "‖x − y‖",
                   "p": "power"}
-        rho = "the 3D Lambertian BRDF; in the plane f = ρ/2 (CONVENTIONS.md)"
+        rho = "the 3D Lambertian BRDF; in the plane f = ρ/2 (docs/conventions.md)"
         known = {
             mistake_key((2 / math.pi) ** 2, {}): (f"both BSDFs are ρ/π, {rho}.", why),
             mistake_key(2 / math.pi, {}): (f"one BSDF is ρ/π, {rho}.", why),

@@ -19,7 +19,7 @@ def measurement_contribution(sd, pos, seg, light) -> tuple[float, int]:
     """f_j(x̄) of a path x_0 … x_k whose inner vertices are non-delta, and its pixel j.
 
     f_j = Le(x_0→x_1) G(x_0↔x_1) ∏_{i=1}^{k−1} f_s(x_{i−1}→x_i→x_{i+1}) G(x_i↔x_{i+1})
-    · W_e(x_{k−1}→x_k), with G = V |cos θ| |cos θ'| / ‖x − x'‖ (CONVENTIONS.md): at a
+    · W_e(x_{k−1}→x_k), with G = V |cos θ| |cos θ'| / ‖x − x'‖ (docs/conventions.md): at a
     point light |cos θ_0| is 1 (its intensity stands for Le |cos θ_0|), at the camera
     θ is measured from the view direction.  Returns (0, −1) for a path that carries
     nothing (blocked, outside the image, a surface seen from the wrong side).
@@ -71,7 +71,8 @@ def path_numbers(sd, pos, seg, light, heuristic: int, beta: float) -> dict:
     ``pdf[s]`` = p_s(x̄), ``can_sample[s]``, ``weights[s]`` = w_s(x̄) (from
     :func:`~flatland.reference.mis.reference_weights`), ``unweighted[s]`` = f_j / p_s
     (technique s's own estimate, 0 where it cannot sample x̄) and
-    ``weighted[s]`` = w_s f_j / p_s; ``f`` = f_j(x̄), ``pixel`` = j.
+    ``weighted[s]`` = w_s f_j / p_s; ``why_not[s]``, why technique s cannot sample x̄
+    (None where it can); ``f`` = f_j(x̄), ``pixel`` = j.
     """
     path = PathPdfs(sd, pos, seg, light)
     k = path.k
@@ -83,4 +84,5 @@ def path_numbers(sd, pos, seg, light, heuristic: int, beta: float) -> dict:
     weights = reference_weights(sd, pos, seg, light, heuristic, beta)
     return dict(pos=np.asarray(pos, float), seg=np.asarray(seg, int), light=int(light), k=k,
                 f=f, pixel=pixel, pdf=pdf, can_sample=able, weights=weights,
-                unweighted=unweighted, weighted=weights * unweighted)
+                unweighted=unweighted, weighted=weights * unweighted,
+                why_not=[path.why_not(s) for s in range(k + 2)])

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ..technique import Technique, techniques_of_length
 from ..kernels.bsdf import bsdf_pdf, delta_measure, delta_pdf_rev, is_delta
 from ..kernels.camera import camera_pdf_angle, camera_pdf_area
 from ..kernels.lights import light_pdf_angle, light_pdf_area
@@ -107,12 +108,13 @@ class PathPdfs:
         return pd * self.arrival_cos(i, w) / r
 
     def can_sample(self, s):
-        """Whether technique s can build this path at all (flags, not pdfs)."""
-        if s == 0:
-            return not self.point_light
-        if s == self.k + 1:
-            return not self.pinhole
-        return not self.delta[s - 1] and not self.delta[s]
+        """Whether technique s can build this path at all (flags, not pdfs; the rule is
+        the technique model's)."""
+        return Technique(self.k, s).can_sample(self.delta, self.point_light, self.pinhole)
+
+    def why_not(self, s):
+        """Why technique s cannot build this path, briefly (None if it can)."""
+        return Technique(self.k, s).why_not(self.delta, self.point_light, self.pinhole)
 
     def technique_pdf(self, s):
         """p_s(x̄) as a plain product (fine for the short paths of the tests)."""
@@ -122,13 +124,13 @@ class PathPdfs:
 def reference_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0) -> np.ndarray:
     """w_s for every technique s = 0 … k+1 of the path, from the definitions.
 
-    Sample counts: n_s = P for techniques with t ≤ 1 (they land anywhere in the
-    image), 1 for the others (see kernels/mis.py).
+    Sample counts n_s from the technique model: P for techniques with t ≤ 1 (they
+    land anywhere in the image), 1 for the others.
     """
     path = PathPdfs(sd, pos, seg, light)
     k = path.k
     P = sd.cam_pixels
-    n = np.array([P if k + 1 - s <= 1 else 1 for s in range(k + 2)], float)
+    n = np.array([tq.sample_count(P) for tq in techniques_of_length(k)], float)
     p = np.array([path.technique_pdf(s) if path.can_sample(s) else 0.0 for s in range(k + 2)])
     able = p > 0
     if heuristic == NONE:

@@ -3,7 +3,7 @@
 What is computed
 ----------------
 For a pinhole camera at ``c`` the value of pixel ``j`` is the mean radiance arriving
-through it (CONVENTIONS.md, "Camera and pixels")::
+through it (docs/conventions.md, "Camera and pixels")::
 
     I_j = (1/Δu) ∫_{u_j}^{u_j+Δu} L(c ← ω(u)) du,      ω(u) = normalize(d + u r).
 

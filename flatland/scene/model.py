@@ -173,7 +173,7 @@ class PointLight:
 
 @dataclass(frozen=True)
 class Camera:
-    """A 1D camera (see CONVENTIONS.md, "Camera and pixels").
+    """A 1D camera (see docs/conventions.md, "Camera and pixels").
 
     The image line lies at unit distance along the view direction d and spans
     u ∈ [-tan(fov/2), tan(fov/2)], cut into ``pixels`` equal pixels, pixel 0 leftmost

@@ -46,6 +46,7 @@ from flatland.kernels.diagnostics import sample_technique_paths
 from flatland.kernels.mis import BALANCE
 from flatland.reference.contribution import measurement_contribution
 from flatland.reference.mis import PathPdfs
+from flatland.technique import Technique
 
 plt = lc.pyplot()
 
@@ -127,7 +128,7 @@ lc.check_mis_weight(mis_weight)
 small = cornell.with_camera(pixels=32)
 sd = compile_scene(small)
 P = sd.cam_pixels
-counts = np.array([P if k + 1 - q <= 1 else 1 for q in range(k + 2)])
+counts = np.array([Technique(k, q).sample_count(P) for q in range(k + 2)])   # n_s: P if t ≤ 1
 diff, n_paths = 0.0, 0
 for pixel in range(0, P, 2):
     pos, seg, value, weight, light, _, _ = sample_technique_paths(sd, k, pixel, 11, 64, BALANCE, 2.0)
@@ -152,7 +153,7 @@ furnace = load_scene("furnace").with_camera(pixels=32)
 sdf = compile_scene(furnace)
 floor_seg, right_seg, ceiling_seg = 0, 1, 2           # the room's segments, counter-clockwise
 lamp = int(sdf.seg_light[floor_seg])
-counts_f = np.array([sdf.cam_pixels if k + 1 - q <= 1 else 1 for q in range(k + 2)])
+counts_f = np.array([Technique(k, q).sample_count(sdf.cam_pixels) for q in range(k + 2)])
 sweep = []
 for d in np.geomspace(0.6, 1e-4, 50):
     pos = np.array([[0.0, -1.0], [1.0 - d, 1.0], [1.0, 1.0 - d], furnace.camera.position])
