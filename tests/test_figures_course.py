@@ -18,6 +18,10 @@ import pytest
 from PIL import Image
 
 from flatland.integrators import mis1d
+
+# every figure of `flatland figures --quick` (about 45 s): CI runs these after the README's
+# test command (-m slow)
+pytestmark = pytest.mark.slow
 from flatland.testing import chi2_counts, integrate_bins
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -23,14 +23,14 @@ them on purpose: a wrong formula here must not cancel in the tests.
 import numba
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def angle_to_area(pdf_angle, cos_y, dist):
     """p_A(y) = p_σ |cos θ_y| / ‖x − y‖: a plane-angle pdf at x (rad⁻¹) as an arc-length
     density at y (m⁻¹).  ``cos_y`` is taken as given (pass |cos|)."""
     return pdf_angle * cos_y / dist
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def geometry_term(cos_x, cos_y, dist):
     """G(x ↔ y) = |cos θ_x| |cos θ_y| / ‖x − y‖ (m⁻¹), visibility excluded."""
     return cos_x * cos_y / dist

@@ -79,7 +79,7 @@ def subpath_buffers(maxv):
             np.zeros((0, NL)), np.zeros(0, dtype=np.int64))
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def arrival_cos(sd, vf, vi, i, wx, wy):
     """|cos θ| at vertex i for a walk arriving along ±w; 0 where no walk can arrive.
 

@@ -43,19 +43,19 @@ DELTA_AT_CAMERA_END = 4         # x_s scatters by a Dirac delta
 NOT_ENABLED = 5                 # the render does not run this technique
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def splats(k, s):
     """Whether technique s of length k lands in a pixel of its own choosing (t ≤ 1)."""
     return k + 1 - s <= 1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def sample_count(k, s, n_pixels):
     """n_s: samples that technique s spends per pixel sample, P if it splats, else 1."""
     return n_pixels if splats(k, s) else 1
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def connection_obstacle(light_end_delta, camera_end_delta):
     """Why a connection x_{s−1} x_s cannot be made (CAN_SAMPLE if it can), given whether
     its light end x_{s−1} and its camera end x_s scatter by a Dirac delta."""
@@ -66,7 +66,7 @@ def connection_obstacle(light_end_delta, camera_end_delta):
     return CAN_SAMPLE
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def path_obstacle(delta, k, s, x0_point, xk_pinhole):
     """Why technique s cannot sample the length-k path (CAN_SAMPLE if it can).
 
