@@ -5,13 +5,14 @@ Technique s (t = k + 1 − s) takes x_0 … x_{s−1} from a light sub-path and
 x_s … x_k from a camera sub-path and joins them by the connection edge x_{s−1} x_s:
 
     s = 0      the camera sub-path hits the light       ("hits the light")
+    t = 0      the light sub-path hits the lens         ("hits the lens")
+    t = 1      a light vertex connects to the camera    ("light tracing")
     s = 1      a camera vertex connects to the light    ("next event")
     t = 2      a light vertex lights the camera ray's first hit, as a VPL ("VPL")
-    t = 1      a light vertex connects to the camera    ("light tracing")
-    t = 0      the light sub-path hits the lens         ("hits the lens")
     otherwise  a light and a camera sub-path connect    ("connection")
 
-(where two lines fit, the first wins: at k = 1, s = 1 = t is light tracing.)
+(where two lines fit, the first wins: at k = 1, s = 1 = t is light tracing; at k = 2,
+s = 1, t = 2 is next event.)
 
 This module is the one place that names the techniques and says, in words, why one
 cannot sample a path; figures, PNG strips, the inspector, the command line and the
@@ -34,7 +35,8 @@ import numpy as np
 
 from .kernels import technique as rules
 
-# the rules, run as plain Python (the same source numba compiles for the kernels)
+# the rules, run from Python: the very source numba compiles for the kernels (the small
+# rules they call in turn run compiled, from the kernel cache)
 _splats = rules.splats.py_func
 _sample_count = rules.sample_count.py_func
 _path_obstacle = rules.path_obstacle.py_func

@@ -53,7 +53,8 @@ lc.show(fig, "pool")
 # Decide whether technique `s` can produce a path $x_0 \dots x_k$ at all, from its
 # flags alone: `delta[i]` (a numpy bool array, $i = 0 \dots k$) is True where $x_i$ is
 # a delta vertex; `point_light` is True if $x_0$ is a point light, `pinhole` if $x_k$ is
-# a pinhole.
+# a pinhole.  The end points do not scatter ($x_0$ emits, $x_k$ receives), so
+# `delta[0]` and `delta[k]` are always False, even for a light on a mirror.
 #
 # * $s = 0$ (no light vertex): the camera sub-path must *hit* the light.
 # * $s = k + 1$ ($t = 0$): the light sub-path must *hit* the lens.

@@ -66,3 +66,25 @@ def test_more_threads_than_cores_same_bits():
     env = dict(os.environ, NUMBA_NUM_THREADS="6")
     out = subprocess.run([sys.executable, "-c", code, here], env=env, capture_output=True, check=True).stdout
     assert out == _images(1).tobytes()
+
+
+def test_an_aborted_pass_stops_waiting():
+    """A thread that fails after taking a splat buffer and a chunk never publishes the
+    chunk: the others must stop waiting for it (the ABORT flag), not spin forever."""
+    code = """
+from flatland import compile_scene, load_scene
+from flatland.integrators.bpt import technique_mask
+from flatland.kernels import render as R
+sd = compile_scene(load_scene("cornell").with_camera(pixels=8))
+args = R.pass_arguments(sd, 1, 3, 2, 0, 1, 8, 0, 2.0, False, technique_mask(3), n_buffers=2)
+sync, pool_free = args[10], args[12]
+pool_free[:] = 0                 # every buffer is held by a thread that failed
+sync[R.ABORT] = 1
+R.render_chunks(*args)           # returns instead of waiting for a buffer
+assert sync[R.NEXT_CHUNK] == 0
+sync[R.MERGE_LOCK] = 1           # and the failed thread held the merge lock
+R.merge_published(*args[10:18], args[21], args[22])
+print("stopped")
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "stopped" in out.stdout, out.stderr[-2000:]

@@ -37,7 +37,7 @@ cache lines, where the index ``bvh_prims[i]`` and the scattered ``seg_a[s]``,
 closer hit).  :func:`visible` has its own any-hit traversal (:func:`_occluded`):
 same boxes, order and per-segment test, and it stops at the first blocker.
 
-How the kernels stay fast under numba (measured; see benchmarks/raycast.py):
+How the kernels stay fast under numba (measured; see flatland/bench/raycast.py):
 
 * :func:`intersect` is inlined into its caller and only takes the data pointers out of
   the SceneData (or a SceneRef, kernels/nrt.py); the traversal sees them as

@@ -28,7 +28,7 @@ removes both but doubles the compile time.  Instead:
   form; a call passes one word.  The reference is valid while the function that
   created it runs: pass it down, never return or store it.
 
-The render driver (kernels/render.py) makes both once per chunk of pixels; kernels
+The render driver (kernels/render.py) makes both once per call of render_chunks; kernels
 called from Python or from tests with a plain SceneData work as before.
 """
 

@@ -26,18 +26,20 @@ I_j = (1/spp) Σ_{units of j} A + (1/(P spp)) Σ_{all units} B_j, where A is the
 weighted sum over techniques with t ≥ 2 and B_j what its t ≤ 1 techniques splat
 into j.  A unit's A and B_j are correlated when it splats into its own pixel, so
 the sums Σ A·B_j and Σ B_j over the units of pixel j are kept as well, for the
-sample covariance (see render.py).
+sample covariance (see integrators/bpt.py, ``combined_image``).
 
 Splat buffers.  A chunk's splats can land in any pixel, so a buffer spans the whole
 image, [4, lengths, 2, P] and [2, lengths + 1, P].  Only a small pool of them is
 kept, two per thread: a thread takes a free buffer, then the next chunk; when the
 chunk is done it publishes (chunk → buffer) and, holding a spin lock, adds every
 published chunk that is next in chunk order to the sums and frees its buffer
-(:func:`merge_published`).  Memory is O(lengths · P) however many chunks there are,
-and a buffer is cleared only where its chunk splatted (its list of touched pixels).
+(:func:`merge_published`).  Memory is O(threads · lengths · P) however many chunks
+there are, and a buffer is cleared only where its chunk splatted (its list of touched
+pixels).
 Taking the buffer before the chunk keeps the pool from running dry: every chunk
 taken and not yet published has a buffer and a thread working on it, so the chunk
-that the merge waits for is always under way.
+that the merge waits for is always under way.  If a thread fails, it raises the
+ABORT flag, so that no other thread waits for its chunk forever.
 
 Threads.  :func:`render_pass` runs :func:`render_chunks`, compiled ``nogil``, on
 ``numba.get_num_threads()`` Python threads at once; each takes the next chunk from a
@@ -69,8 +71,9 @@ from .subpath import camera_subpath, light_subpath, subpath_buffers
 from .technique import splats
 from .techniques import technique_contribution
 
-# the shared counters of a pass: next chunk to take, the merge lock, next chunk to merge
-NEXT_CHUNK, MERGE_LOCK, NEXT_MERGE = 0, 1, 2
+# the shared counters of a pass: next chunk to take, the merge lock, next chunk to merge,
+# and "stop": a thread failed, so the chunk the merge waits for may never come
+NEXT_CHUNK, MERGE_LOCK, NEXT_MERGE, ABORT = 0, 1, 2, 3
 
 
 def _int64_array(ty):
@@ -154,7 +157,8 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
     merged by whoever holds it next: its own thread calls this right after publishing.
     """
     while _compare_exchange(sync, MERGE_LOCK, 0, 1) != 0:
-        pass
+        if _load(sync, ABORT) != 0:
+            return
     n = sync[NEXT_MERGE]
     Kn = splat.shape[1]
     while n < published.shape[0]:
@@ -181,12 +185,15 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
 
 
 @numba.njit(cache=True, inline="always")
-def _take_buffer(pool_free):
-    """A free splat buffer, waiting for one if need be (see the module docstring)."""
+def _take_buffer(pool_free, sync):
+    """A free splat buffer, waiting for one if need be (see the module docstring);
+    −1 if the pass is aborted meanwhile."""
     while True:
         for b in range(pool_free.shape[0]):
             if _compare_exchange(pool_free, b, 1, 0) == 1:
                 return b
+        if _load(sync, ABORT) != 0:
+            return -1
 
 
 @numba.njit(cache=True, inline="always")
@@ -226,7 +233,9 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                    np.zeros(2, dtype=np.int64), np.zeros(2))
     spl_pix, spl_val, len_pix, len_val = borrow(lists_owned)
     while True:
-        b = _take_buffer(pool_free)
+        b = _take_buffer(pool_free, sync)
+        if b < 0:
+            break
         c = _fetch_add(sync, NEXT_CHUNK)
         if c >= n_chunks:
             _store(pool_free, b, 1)
@@ -347,6 +356,15 @@ def _executor(n: int) -> ThreadPoolExecutor:
         return _pool
 
 
+def _render_or_abort(args, sync):
+    """render_chunks(*args); if it fails, tell the other threads to stop waiting for it."""
+    try:
+        render_chunks(*args)
+    except BaseException:
+        sync[ABORT] = 1
+        raise
+
+
 def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta, independent,
                 enabled):
     """Sums over samples sample_offset … sample_offset + spp − 1 of every pixel.
@@ -367,34 +385,44 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
                             unit splats into its own pixel)
       n_bad [C]             non-finite estimates (there must be none)
     """
+    n = max(1, min(_threads(), int(n_chunks)))
+    args = pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
+                          independent, enabled, n_buffers=2 * n)
+    sync = args[10]
+    if n == 1:
+        render_chunks(*args)
+    else:
+        futures = [_executor(n - 1).submit(_render_or_abort, args, sync) for _ in range(n - 1)]
+        try:
+            _render_or_abort(args, sync)
+        finally:
+            for f in futures:
+                f.exception()   # wait for every thread, then raise the first error
+        for f in futures:
+            f.result()
+    if sync[NEXT_MERGE] != int(n_chunks):
+        raise RuntimeError(f"internal error: {int(sync[NEXT_MERGE])} of {n_chunks} chunks merged")
+    tech, own, cross, splat, image_splat, n_bad = args[-6:]
+    return tech, splat, own, image_splat, cross, n_bad
+
+
+def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
+                   independent, enabled, n_buffers):
+    """The arguments of :func:`render_chunks` for one pass: the settings, the shared
+    counters, a pool of min(n_buffers, n_chunks) splat buffers and zeroed sums."""
     P = int(sd.cam_pixels)
     n_chunks = int(n_chunks)
     Kn = int(kmax) - int(kmin) + 1
     S = int(kmax) + 2
-    n = max(1, min(_threads(), n_chunks))
-    B = 2 * n
-    tech = np.zeros((4, Kn, S, P))
-    splat = np.zeros((4, Kn, 2, P))
-    own = np.zeros((2, Kn + 1, P))
-    image_splat = np.zeros((2, Kn + 1, P))
-    cross = np.zeros((2, Kn + 1, P))
-    n_bad = np.zeros(n_chunks, dtype=np.int64)
-    sync = np.zeros(3, dtype=np.int64)
+    B = max(1, min(int(n_buffers), n_chunks))   # any B ≥ 1 is free of deadlock (module doc)
+    sync = np.zeros(4, dtype=np.int64)
     published = np.full(n_chunks, -1, dtype=np.int64)
     pool = (np.ones(B, dtype=np.int64), np.zeros((B, 4, Kn, 2, P)), np.zeros((B, 2, Kn + 1, P)),
             np.zeros((B, P), dtype=np.int64), np.zeros(B, dtype=np.int64),
             np.zeros((B, P), dtype=np.uint8))
+    sums = (np.zeros((4, Kn, S, P)), np.zeros((2, Kn + 1, P)), np.zeros((2, Kn + 1, P)),
+            np.zeros((4, Kn, 2, P)), np.zeros((2, Kn + 1, P)), np.zeros(n_chunks, dtype=np.int64))
     # fixed argument types: one compiled signature whatever the caller passes
-    args = (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
+    return (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
             float(beta), bool(independent), np.ascontiguousarray(enabled, dtype=np.bool_),
-            sync, published, *pool, tech, own, cross, splat, image_splat, n_bad)
-    if n == 1:
-        render_chunks(*args)
-    else:
-        futures = [_executor(n - 1).submit(render_chunks, *args) for _ in range(n - 1)]
-        render_chunks(*args)
-        for f in futures:
-            f.result()
-    if sync[NEXT_MERGE] != n_chunks:
-        raise RuntimeError(f"internal error: {int(sync[NEXT_MERGE])} of {n_chunks} chunks merged")
-    return tech, splat, own, image_splat, cross, n_bad
+            sync, published, *pool, *sums)
