@@ -72,9 +72,9 @@ PATH_REASONS = {
 
 #: obstacle code → why a technique cannot sample any path of a scene (the same two parts)
 SCENE_REASONS = {
-    rules.POINT_LIGHT_CANNOT_BE_HIT: ("no area light: a camera path cannot hit a point light",
+    rules.POINT_LIGHT_CANNOT_BE_HIT: ("no area light, and a camera path cannot hit a point light",
                                       "the scene's lights are points, which no ray hits"),
-    rules.PINHOLE_CANNOT_BE_HIT: ("a pinhole camera: a light path cannot hit it",
+    rules.PINHOLE_CANNOT_BE_HIT: ("a light path cannot hit a pinhole camera",
                                   "the pinhole is a point, which no ray hits"),
     rules.DELTA_AT_LIGHT_END: ("no non-delta surface to connect at",
                                "every surface is a mirror or a dielectric"),
