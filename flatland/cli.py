@@ -12,6 +12,7 @@ line naming the place and the problem, and exit status 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .errors import SceneError
@@ -85,7 +86,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="render headless, save a .png and exit")
 
     g = sub.add_parser("figures", help="every course figure, index.json and a README gallery")
-    g.add_argument("--out", "-o", default="figures", help="directory to write to, default figures/")
+    g.add_argument("--out", "-o", default=None,
+                   help="directory to write to, default figures/ (with --quick: figures-quick/, so "
+                        "that a preview never overwrites the gallery)")
     g.add_argument("--quick", action="store_true", help="small sample counts (under 2 minutes)")
     g.add_argument("--seed", type=int, default=0, help="random seed, default 0")
 
@@ -99,9 +102,29 @@ def _mis_arguments(p):
     p.add_argument("--beta", type=float, default=2.0, help="power heuristic exponent, default 2")
 
 
-def _check_out(out):
-    if out and not out.endswith((".png", ".npz")):
-        raise SceneError("--out", f"unknown output type {out!r}: use a .png or .npz file")
+def _check_out(out, flag="--out", suffixes=(".png", ".npz")):
+    """Refuse an output file that could not be written, before any work starts."""
+    if not out:
+        return
+    import tempfile
+    from pathlib import Path
+    path = Path(out)
+    if path.is_dir():
+        raise SceneError(flag, f"{out!r} is a directory: give a file name")
+    if path.suffix.lower() not in suffixes:
+        raise SceneError(flag, f"unknown output type {out!r}: use a {' or '.join(suffixes)} file")
+    # the nearest directory that exists (the writer makes the rest): can we make a file there?
+    existing = next(p for p in path.absolute().parents if p.exists())
+    if not existing.is_dir():
+        raise SceneError(flag, f"cannot write {out!r}: {str(existing)!r} is a file, not a directory")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+        if path.exists():
+            with open(path, "ab"):
+                pass
+    except OSError as e:
+        raise SceneError(flag, f"cannot write {out!r}: {e.strerror or e}") from None
 
 
 def _load(args):
@@ -117,6 +140,12 @@ def _bpt(args) -> int:
     from .integrators.bpt import compare_reuse, render_bpt
 
     _check_out(args.out)
+    if args.compare and args.out:
+        raise SceneError("--compare", "it compares two renders and writes no file: drop --out "
+                         "(or drop --compare to write the render)")
+    if args.compare and args.independent:
+        raise SceneError("--independent", "--compare runs both with and without sub-path reuse: "
+                         "drop --independent")
     scene = _load(args)
     if args.compare:
         rows = compare_reuse(scene, args.min_length, args.max_length, args.spp, args.seed,
@@ -207,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
             return _techniques(args)
         if args.command == "bench":
             from .bench import main as bench_main
+            _check_out(args.json, "--json", (".json",))
             return bench_main(args.quick, args.json)
         if args.command == "inspect":
             from .inspector.view import run as inspect_run

@@ -71,13 +71,14 @@ def save_bpt(result, path: str | Path, scene_name: str) -> Path:
     """Write a :class:`~flatland.integrators.bpt.BPTImages` as .npz or .png (one strip per length)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix == ".npz":
+    if path.suffix.lower() == ".npz":
         data = {"image": result.image, "image_stderr": result.image_stderr,
                 "lengths": np.array([r.length for r in result.lengths]),
                 "length_images": np.stack([r.image for r in result.lengths]),
                 "length_images_stderr": np.stack([r.image_stderr for r in result.lengths]),
                 "independent": result.independent, "seconds": result.seconds}
-        np.savez_compressed(path, **data)
+        with open(path, "wb") as f:   # a file object: numpy would append ".npz" to "X.NPZ"
+            np.savez_compressed(f, **data)
         return path
     strips = [Strip(f"k = {r.length}", r.image, _mean_note(r.image, r.image_stderr)) for r in result.lengths]
     strips.append(Strip("all lengths", result.image, _mean_note(result.image, result.image_stderr)))
@@ -94,9 +95,10 @@ def save_result(result, path: str | Path) -> Path:
     path = Path(path)
     if path.parent and not path.parent.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix == ".npz":
-        np.savez_compressed(path, **result.to_npz_dict())
-    elif path.suffix == ".png":
+    if path.suffix.lower() == ".npz":
+        with open(path, "wb") as f:   # a file object: numpy would append ".npz" to "X.NPZ"
+            np.savez_compressed(f, **result.to_npz_dict())
+    elif path.suffix.lower() == ".png":
         technique_figure(result).save(path)
     else:
         from .errors import SceneError

@@ -99,12 +99,48 @@ def test_bad_input_is_one_clear_line(tmp_path, change, expect):
 
 
 @pytest.mark.parametrize("args,expect", [
-    (("--length", "0"), "--length"), (("--spp", "0"), "--spp"), (("--out", "x.jpg"), ".jpg")])
+    (("--length", "0"), "--length"), (("--spp", "0"), "--spp"), (("--out", "x.jpg"), ".jpg"),
+    (("--out", "/proc/x.png"), "cannot write"), (("--out", "."), "directory"),
+    (("--out", "README.md/x.png"), "not a directory")])
 def test_bad_settings(tmp_path, args, expect):
+    (tmp_path / "README.md").write_text("a file\n")
     r = run("render", "furnace", "--spp", "1", *args, cwd=tmp_path)
     assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_output_suffix_in_capitals(tmp_path):
+    for name in ("X.PNG", "X.NPZ"):
+        r = run("render", "furnace", "--length", "2", "--spp", "1", "--out", str(tmp_path / name),
+                "--quiet")
+        assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["X.NPZ", "X.PNG"]
+    assert np.load(tmp_path / "X.NPZ")["unweighted"].shape[0] == 4
+
+
+@pytest.mark.parametrize("args,expect", [
+    (("--compare", "--out", "x.png"), "--compare"), (("--compare", "--independent"), "--independent")])
+def test_bpt_refuses_options_that_would_do_nothing(tmp_path, args, expect):
+    r = run("bpt", "furnace", "--spp", "1", "--max-length", "2", *args, cwd=tmp_path)
+    assert r.returncode == 2 and expect in r.stderr and "Traceback" not in r.stderr
+    assert not list(tmp_path.iterdir())
 
 
 def test_unknown_scene_lists_builtins():
     r = run("render", "no_such_scene")
     assert r.returncode == 2 and "cornell" in r.stderr
+
+
+@pytest.mark.parametrize("quick,expect", [(True, "figures-quick"), (False, "figures")])
+def test_a_quick_gallery_never_overwrites_the_committed_one(monkeypatch, quick, expect):
+    from flatland.cli import _parser
+    from flatland.figures import gallery
+    seen = {}
+
+    def write_all(out, quick, seed, progress):
+        seen["out"] = out
+        return {"figures": {}, "skipped": {}}
+
+    monkeypatch.setattr(gallery, "write_all", write_all)
+    args = _parser().parse_args(["figures"] + (["--quick"] if quick else []))
+    assert gallery.run_cli(args) == 0 and seen["out"] == expect

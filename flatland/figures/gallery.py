@@ -244,6 +244,8 @@ def gallery(index: dict, docs: dict) -> str:
 
 def run_cli(args) -> int:
     """``flatland figures``: the command-line entry point (see flatland/cli.py)."""
+    if args.out is None:
+        args.out = "figures-quick" if args.quick else "figures"
     index = write_all(args.out, quick=args.quick, seed=args.seed, progress=True)
     n = sum(len(v["files"]) for v in index["figures"].values())
     print(f"wrote {n} figures, {Path(args.out) / 'index.json'} and {Path(args.out) / 'README.md'}")
