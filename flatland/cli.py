@@ -1,4 +1,4 @@
-"""The ``flatland`` command.
+"""The flatland command: bidirectional path sampling in the plane, technique by technique.
 
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--quiet]
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
@@ -225,6 +225,12 @@ def _render(args) -> int:
     return 0
 
 
+#: the parameters of the Python API that errors name, and the flags they come from here
+_FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
+          "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
+          "technique": "--technique", "pixels": "--pixels"}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -249,7 +255,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(builtin_names()))
             return 0
     except SceneError as e:
-        print(f"flatland: error: {e}", file=sys.stderr)
+        where = _FLAGS.get(e.where, e.where)   # the Python API's parameter, as the flag typed
+        print(f"flatland: error: {where + ': ' if where else ''}{e.problem}", file=sys.stderr)
         return 2
     except OSError as e:
         print(f"flatland: error: {e}", file=sys.stderr)

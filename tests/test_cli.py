@@ -144,3 +144,22 @@ def test_a_quick_gallery_never_overwrites_the_committed_one(monkeypatch, quick, 
     monkeypatch.setattr(gallery, "write_all", write_all)
     args = _parser().parse_args(["figures"] + (["--quick"] if quick else []))
     assert gallery.run_cli(args) == 0 and seen["out"] == expect
+
+
+def test_errors_name_the_flag_on_the_command_line_and_the_parameter_in_python(tmp_path):
+    from flatland import SceneError, load_scene, render_techniques
+    from flatland.integrators.bpt import render_bpt
+    with pytest.raises(SceneError) as e:
+        render_techniques(load_scene("furnace"), length=0)
+    assert e.value.where == "length" and "--" not in str(e.value)
+    with pytest.raises(SceneError) as e:
+        render_bpt(load_scene("furnace"), 1, 0)
+    assert e.value.where == "max_length"
+    for args, flag in ((("bpt", "furnace", "--max-length", "0"), "--max-length: "),
+                       (("bpt", "furnace", "--min-length", "3", "--max-length", "2"), "--min-length: "),
+                       (("inspect", "furnace", "--pixel", "500", "--screenshot", str(tmp_path / "x.png")),
+                        "--pixel: must be"),
+                       (("inspect", "furnace", "--technique", "9", "--screenshot", str(tmp_path / "x.png")),
+                        "--technique: must be")):
+        r = run(*args)
+        assert r.returncode == 2 and r.stderr.startswith(f"flatland: error: {flag}"), r.stderr

@@ -927,7 +927,7 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
 
     K = length if max_length is None else max_length
     check_settings(length, spp, seed)
-    check_settings(K, spp, seed)
+    check_settings(K, spp, seed, name="max_length")
     heuristic_code(mis, beta)
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

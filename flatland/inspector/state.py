@@ -456,14 +456,14 @@ class InspectorState:
         if s is None:
             return None
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or not 0 <= s <= self.length + 1:
-            raise SceneError("technique", f"technique s must be None or a whole number in "
-                             f"0 … {self.length + 1} (length {self.length}), got {s!r}")
+            raise SceneError("technique", f"must be a whole number in 0 … {self.length + 1} "
+                             f"(length {self.length}), or None for every technique, got {s!r}")
         return int(s)
 
     def _check_pixel(self, j):
         P = self.n_pixels
         if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j < P:
-            raise SceneError("pixel", f"pixel must be a whole number in 0 … {P - 1}, got {j!r}")
+            raise SceneError("pixel", f"must be a whole number in 0 … {P - 1}, got {j!r}")
         return int(j)
 
     def _check_light(self, i):

@@ -109,14 +109,15 @@ class BPTImages:
         return next(r for r in self.lengths if r.length == k)
 
 
-def check_settings(length: int, spp: int, seed: int, max_length: int = 64):
-    """Raise :class:`SceneError` (naming the option) unless length, spp and seed are valid."""
+def check_settings(length: int, spp: int, seed: int, max_length: int = 64, name: str = "length"):
+    """Raise :class:`SceneError` (naming the parameter: ``name`` for the length) unless
+    length, spp and seed are valid.  The command line shows the names as its flags."""
     if isinstance(length, bool) or not isinstance(length, (int, np.integer)) or not 1 <= length <= max_length:
-        raise SceneError("--length", f"path length must be a whole number in 1 … {max_length}, got {length!r}")
+        raise SceneError(name, f"path length must be a whole number in 1 … {max_length}, got {length!r}")
     if isinstance(spp, bool) or not isinstance(spp, (int, np.integer)) or spp < 1:
-        raise SceneError("--spp", f"samples per pixel must be a whole number ≥ 1, got {spp!r}")
+        raise SceneError("spp", f"samples per pixel must be a whole number ≥ 1, got {spp!r}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
-        raise SceneError("--seed", f"seed must be a whole number in 0 … 2^63 − 1, got {seed!r}")
+        raise SceneError("seed", f"seed must be a whole number in 0 … 2^63 − 1, got {seed!r}")
 
 
 def technique_mask(kmax: int, techniques=None) -> np.ndarray:
@@ -207,9 +208,9 @@ def heuristic_code(mis: str, beta: float) -> int:
     raises :class:`SceneError` for an unknown name or an invalid power exponent ``beta``."""
     from ..kernels.mis import HEURISTICS
     if mis not in HEURISTICS:
-        raise SceneError("--mis", f"unknown heuristic {mis!r}; expected one of {', '.join(HEURISTICS)}")
+        raise SceneError("mis", f"unknown heuristic {mis!r}; expected one of {', '.join(HEURISTICS)}")
     if not (isinstance(beta, (int, float)) and np.isfinite(beta) and beta > 0):
-        raise SceneError("--beta", f"the power heuristic's exponent must be a positive number, got {beta!r}")
+        raise SceneError("beta", f"the power heuristic's exponent must be a positive number, got {beta!r}")
     return HEURISTICS[mis]
 
 
@@ -222,7 +223,14 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     technique is evaluated on every pair (each technique's estimate is unbiased on
     its own, and so is their MIS combination).  ``independent=True`` gives every
     technique its own sub-paths instead.
+
+    ``mis`` is the heuristic ("balance", "power" with exponent ``beta``, "max",
+    "uniform", or "none": every weight 1); ``techniques`` restricts the techniques
+    used ("pt", "lt" or a callable (k, s) → bool; see :func:`technique_mask`);
+    ``compiled`` reuses a ``compile_scene(scene)``; ``progress`` shows a bar.
+    Returns a :class:`TechniqueImages`.
     """
+    check_settings(length, spp, seed)
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
                       independent, techniques).lengths[0]
 
@@ -247,10 +255,10 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     estimation): MIS then combines the enabled ones only, and the others' images
     are zero.
     """
-    check_settings(min_length, spp, seed)
-    check_settings(max_length, spp, seed)
+    check_settings(min_length, spp, seed, name="min_length")
+    check_settings(max_length, spp, seed, name="max_length")
     if min_length > max_length:
-        raise SceneError("--length", f"minimum length {min_length} exceeds maximum {max_length}")
+        raise SceneError("min_length", f"minimum length {min_length} exceeds maximum {max_length}")
     heuristic = heuristic_code(mis, beta)
     sd = compiled if compiled is not None else compile_scene(scene)
     P = sd.cam_pixels
