@@ -45,7 +45,7 @@ def weight_strips(result) -> list[Strip]:
 
 def technique_figure(result) -> Image.Image:
     """Unweighted contributions, MIS weights, weighted contributions and the combined image."""
-    sub = f"{result.spp} spp, seed {result.seed}, {result.mis} heuristic, {result.seconds:.2f} s"
+    sub = f"{result.spp} spp, seed {result.seed}, {result.mis} heuristic"
     white = auto_white([result.unweighted[i] for i in range(len(result.s)) if result.can_sample[i]]
                        + [result.image])
     panels = [
@@ -67,40 +67,54 @@ def technique_figure(result) -> Image.Image:
     return img
 
 
-def save_bpt(result, path: str | Path, scene_name: str) -> Path:
-    """Write a :class:`~flatland.integrators.bpt.BPTImages` as .npz or .png (one strip per length)."""
-    path = Path(path)
+def _write_atomically(path: Path, write) -> Path:
+    """Run ``write(file)`` on a temporary file beside ``path``, then rename it to ``path``:
+    a failure or an interruption never leaves a half-written output behind."""
+    import os
+    import tempfile
     path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+    return path
+
+
+def save_bpt(result, path: str | Path, scene_name: str) -> Path:
+    """Write a :class:`~flatland.integrators.bpt.BPTImages` as .npz or .png (one strip per
+    length).  The render time goes into the .npz (``seconds``), not into the picture, so
+    that the same settings and seed give the same PNG, byte for byte."""
+    path = Path(path)
     if path.suffix.lower() == ".npz":
         data = {"image": result.image, "image_stderr": result.image_stderr,
                 "lengths": np.array([r.length for r in result.lengths]),
                 "length_images": np.stack([r.image for r in result.lengths]),
                 "length_images_stderr": np.stack([r.image_stderr for r in result.lengths]),
                 "independent": result.independent, "seconds": result.seconds}
-        with open(path, "wb") as f:   # a file object: numpy would append ".npz" to "X.NPZ"
-            np.savez_compressed(f, **data)
-        return path
+        return _write_atomically(path, lambda f: np.savez_compressed(f, **data))
     strips = [Strip(f"k = {r.length}", r.image, _mean_note(r.image, r.image_stderr)) for r in result.lengths]
     strips.append(Strip("all lengths", result.image, _mean_note(result.image, result.image_stderr)))
     first = result.lengths[0]
     title = f"{scene_name}: bidirectional path tracing, lengths {first.length}…{result.lengths[-1].length}"
     sub = (f"{first.spp} spp, seed {first.seed}, {first.mis} heuristic, "
-           f"{'independent techniques' if result.independent else 'sub-path reuse'}, {result.seconds:.2f} s")
-    strip_figure(strips, title, subtitle=sub).save(path)
-    return path
+           f"{'independent techniques' if result.independent else 'sub-path reuse'}")
+    image = strip_figure(strips, title, subtitle=sub)
+    return _write_atomically(path, lambda f: image.save(f, format="PNG"))
 
 
 def save_result(result, path: str | Path) -> Path:
-    """Write a render result as ``.npz`` (arrays) or ``.png`` (labelled strips)."""
+    """Write a render result as ``.npz`` (arrays) or ``.png`` (labelled strips), through a
+    temporary file; the PNG holds no timing, so it is the same for the same settings."""
     path = Path(path)
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".npz":
-        with open(path, "wb") as f:   # a file object: numpy would append ".npz" to "X.NPZ"
-            np.savez_compressed(f, **result.to_npz_dict())
-    elif path.suffix.lower() == ".png":
-        technique_figure(result).save(path)
-    else:
-        from .errors import SceneError
-        raise SceneError("--out", f"unknown output type {path.suffix!r}: use .npz or .png")
-    return path
+        data = result.to_npz_dict()
+        return _write_atomically(path, lambda f: np.savez_compressed(f, **data))
+    if path.suffix.lower() == ".png":
+        image = technique_figure(result)
+        return _write_atomically(path, lambda f: image.save(f, format="PNG"))
+    from .errors import SceneError
+    raise SceneError("--out", f"unknown output type {path.suffix!r}: use .npz or .png")

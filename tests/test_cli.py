@@ -163,3 +163,16 @@ def test_errors_name_the_flag_on_the_command_line_and_the_parameter_in_python(tm
                         "--technique: must be")):
         r = run(*args)
         assert r.returncode == 2 and r.stderr.startswith(f"flatland: error: {flag}"), r.stderr
+
+
+def test_same_settings_same_png_bytes_and_no_partial_files(tmp_path):
+    a, b = tmp_path / "a.png", tmp_path / "b.png"
+    for out in (a, b):
+        r = run("render", "cornell", "--length", "3", "--spp", "4", "--pixels", "32", "--out", str(out),
+                "--quiet")
+        assert r.returncode == 0, r.stderr
+    assert a.read_bytes() == b.read_bytes()
+    r = run("bpt", "cornell", "--max-length", "3", "--spp", "4", "--pixels", "32", "--out",
+            str(tmp_path / "c.png"), "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png", "c.png"]
