@@ -127,6 +127,39 @@ def _check_out(out, flag="--out", suffixes=(".png", ".npz")):
         raise SceneError(flag, f"cannot write {out!r}: {e.strerror or e}") from None
 
 
+class _Compiling:
+    """Says, once, that the first run compiles the kernels, and counts the seconds on a
+    terminal while it does (nothing if the kernels are cached or ``quiet``)."""
+
+    def __init__(self, quiet: bool):
+        from .kernels import compiled
+        self.active = not quiet and not compiled()
+        self._stop = None
+
+    def __enter__(self):
+        if self.active:
+            import threading
+            import time
+            print("flatland: compiling the kernels once (about 15–20 s on two cores; later runs "
+                  "start in about a second) …", file=sys.stderr, flush=True)
+            if sys.stderr.isatty():
+                self._stop = threading.Event()
+                start = time.perf_counter()
+
+                def tick():
+                    while not self._stop.wait(1.0):
+                        print(f"\r  {time.perf_counter() - start:4.0f} s", end="", file=sys.stderr,
+                              flush=True)
+                threading.Thread(target=tick, daemon=True).start()
+        return self
+
+    def __exit__(self, *exc):
+        if self._stop is not None:
+            self._stop.set()
+            print(file=sys.stderr)
+        return False
+
+
 def _load(args):
     from . import load_scene
     scene = load_scene(args.scene)
@@ -148,16 +181,18 @@ def _bpt(args) -> int:
                          "drop --independent")
     scene = _load(args)
     if args.compare:
-        rows = compare_reuse(scene, args.min_length, args.max_length, args.spp, args.seed,
-                             args.mis, args.beta, progress=not args.quiet)
+        with _Compiling(args.quiet):
+            rows = compare_reuse(scene, args.min_length, args.max_length, args.spp, args.seed,
+                                 args.mis, args.beta, progress=not args.quiet)
         print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, {args.spp} spp, {args.mis} heuristic")
         print(f"{'':>12} {'time (s)':>9} {'image mean':>11} {'variance/sample':>16} {'efficiency':>11}")
         for name, r in rows.items():
             print(f"{name:>12} {r['seconds']:9.3f} {r['mean']:11.5g} {r['variance']:16.4g} {r['efficiency']:11.4g}")
         print("efficiency = 1 / (variance per sample × seconds per sample); both are unbiased")
         return 0
-    result = render_bpt(scene, args.min_length, args.max_length, args.spp, args.seed, args.mis,
-                        args.beta, progress=not args.quiet, independent=args.independent)
+    with _Compiling(args.quiet):
+        result = render_bpt(scene, args.min_length, args.max_length, args.spp, args.seed, args.mis,
+                            args.beta, progress=not args.quiet, independent=args.independent)
     if args.out:
         save_bpt(result, args.out, scene.name)
     if not args.quiet:
@@ -199,8 +234,9 @@ def _render(args) -> int:
 
     _check_out(args.out)
     scene = _load(args)
-    result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
-                               mis=args.mis, beta=args.beta, progress=not args.quiet)
+    with _Compiling(args.quiet):
+        result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
+                                   mis=args.mis, beta=args.beta, progress=not args.quiet)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:

@@ -13,9 +13,10 @@ from PIL import Image
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run(*args, cwd=None):
+def run(*args, cwd=None, **environ):
     # the source tree first on the path, so the test exercises this checkout, installed or not
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+           **environ}
     return subprocess.run([sys.executable, "-m", "flatland.cli", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=600, env=env)
 
@@ -176,3 +177,17 @@ def test_same_settings_same_png_bytes_and_no_partial_files(tmp_path):
             str(tmp_path / "c.png"), "--quiet")
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png", "c.png"]
+
+
+@pytest.mark.slow
+def test_the_first_run_says_that_it_compiles(tmp_path):
+    """With an empty kernel cache (a first run: some 15 s of compiling), one line says so."""
+    cache = str(tmp_path / "cache")
+    first = run("render", "furnace", "--length", "2", "--spp", "1", NUMBA_CACHE_DIR=cache)
+    assert first.returncode == 0, first.stderr
+    assert "compiling the kernels once" in first.stderr
+    again = run("render", "furnace", "--length", "2", "--spp", "1", NUMBA_CACHE_DIR=cache)
+    assert again.returncode == 0 and "compiling" not in again.stderr
+    quiet = run("render", "furnace", "--length", "2", "--spp", "1", "--quiet",
+                NUMBA_CACHE_DIR=str(tmp_path / "other"))
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == ""

@@ -28,3 +28,10 @@ def _cache_dir() -> str:
 
 
 numba.config.CACHE_DIR = _cache_dir()
+
+
+def compiled(kernel: str = "render.render_chunks") -> bool:
+    """Whether ``module.function`` has a compiled copy in the cache (else its first call
+    compiles it, which for the render kernel takes some 15–20 s)."""
+    module, function = kernel.split(".")
+    return any(Path(numba.config.CACHE_DIR).glob(f"*/{module}.{function}-*.nbi"))
