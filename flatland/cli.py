@@ -192,12 +192,13 @@ def _bpt(args) -> int:
         return 0
     with _Compiling(args.quiet):
         result = render_bpt(scene, args.min_length, args.max_length, args.spp, args.seed, args.mis,
-                            args.beta, progress=not args.quiet, independent=args.independent)
+                            args.beta, progress=not args.quiet, independent=args.independent,
+                            interruptible=True)
     if args.out:
         save_bpt(result, args.out, scene.name)
     if not args.quiet:
         P = len(result.image)
-        print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, {args.spp} spp, "
+        print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, {result.spp} spp, "
               f"{'independent' if args.independent else 'reuse'}, {args.mis}, {result.seconds:.2f} s")
         for r in result.lengths:
             err = (r.image_stderr ** 2).sum() ** 0.5 / P
@@ -206,7 +207,17 @@ def _bpt(args) -> int:
         print(f"  all   mean pixel {result.image.mean():.6g} ± {err:.2g}")
         if args.out:
             print(f"wrote {args.out}")
-    return 0
+    return _interrupted(result.interrupted, result.spp, args)
+
+
+def _interrupted(interrupted: bool, done: int, args) -> int:
+    """Exit status 0, or 130 (Ctrl-C) with one line on what was kept."""
+    if not interrupted:
+        return 0
+    kept = f"{args.out} holds them" if args.out else "nothing written (no --out)"
+    print(f"flatland: interrupted after {done} of {args.spp} samples per pixel; {kept}",
+          file=sys.stderr)
+    return 130
 
 
 def _techniques(args) -> int:
@@ -236,7 +247,8 @@ def _render(args) -> int:
     scene = _load(args)
     with _Compiling(args.quiet):
         result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
-                                   mis=args.mis, beta=args.beta, progress=not args.quiet)
+                                   mis=args.mis, beta=args.beta, progress=not args.quiet,
+                                   interruptible=True)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:
@@ -258,7 +270,7 @@ def _render(args) -> int:
                   "technique that can sample it; it is not an estimate of the image)")
         if args.out:
             print(f"wrote {args.out}")
-    return 0
+    return _interrupted(result.extra.get("interrupted", False), result.spp, args)
 
 
 #: the parameters of the Python API that errors name, and the flags they come from here
@@ -297,6 +309,10 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as e:
         print(f"flatland: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("flatland: interrupted before any pass of samples was finished; nothing written",
+              file=sys.stderr)
+        return 130
     return 1
 
 

@@ -191,3 +191,39 @@ def test_the_first_run_says_that_it_compiles(tmp_path):
     quiet = run("render", "furnace", "--length", "2", "--spp", "1", "--quiet",
                 NUMBA_CACHE_DIR=str(tmp_path / "other"))
     assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == ""
+
+
+def test_ctrl_c_keeps_what_was_finished(tmp_path):
+    """SIGINT during a long render: the npz holds the finished passes, says how many
+    samples are behind them, and the command exits with 130 and one line."""
+    import re
+    import signal
+    import threading
+    out = tmp_path / "part.npz"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    p = subprocess.Popen([sys.executable, "-m", "flatland.cli", "render", "cornell", "--length", "4",
+                          "--spp", "5000000", "--pixels", "16", "--out", str(out)],
+                         stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env)
+    seen, done = [], threading.Event()
+
+    def read():   # the progress bar: interrupt once it shows finished samples
+        while True:
+            c = p.stderr.read(1)
+            if not c:
+                return
+            seen.append(c)
+            if re.search(r"\| *[1-9][0-9]*/5000000", "".join(seen[-200:])):
+                done.set()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert done.wait(240), "".join(seen)[-2000:]
+    p.send_signal(signal.SIGINT)
+    assert p.wait(timeout=120) == 130
+    reader.join(timeout=10)
+    last = "".join(seen).strip().splitlines()[-1]
+    assert last.startswith("flatland: interrupted after ") and str(out) in last
+    data = np.load(out)
+    spp = int(data["spp"])
+    assert data["interrupted"] and 0 < spp < 5_000_000
+    assert list(data["samples"]) == [spp] * 4 + [16 * spp] * 2
+    assert np.isfinite(data["image"]).all() and data["image"].mean() > 0

@@ -104,6 +104,8 @@ class BPTImages:
     image_stderr: np.ndarray
     seconds: float
     independent: bool
+    spp: int = 0                 # samples per pixel behind the images
+    interrupted: bool = False    # stopped early by Ctrl-C (``interruptible`` renders only)
 
     def by_length(self, k: int) -> TechniqueImages:
         return next(r for r in self.lengths if r.length == k)
@@ -141,10 +143,14 @@ def technique_mask(kmax: int, techniques=None) -> np.ndarray:
 
 def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
                beta: float = 2.0, independent: bool = False, progress: bool = False,
-               desc: str = "render", enabled=None):
+               desc: str = "render", enabled=None, interruptible: bool = False):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
-    Returns (tech, splat, own, image_splat, cross) summed over passes, lengths indexed
+    With ``interruptible``, Ctrl-C (KeyboardInterrupt) ends the render after the last
+    finished pass instead of losing it (unless no pass has finished).
+
+    Returns ((tech, splat, own, image_splat, cross), spp_done): the sums over the
+    passes that ran, and the samples per pixel behind them.  Lengths are indexed
     k − kmin (Kn = kmax − kmin + 1 of them; index Kn: all lengths together):
     tech [4, Kn, S, P], splat [4, Kn, 2, P], own [2, Kn+1, P], image_splat [2, Kn+1, P],
     cross [2, Kn+1, P].
@@ -161,20 +167,27 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
     if progress and len(passes) > 1:
         from tqdm import tqdm
         bar = tqdm(total=spp, desc=desc, unit="spp", leave=False)
-    totals = None
-    for offset, n in passes:
-        tech, splat, own, image_splat, cross, bad = render_pass(
-            sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent, enabled)
-        if bad.sum():
-            raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
-                               "estimates; please report the scene and settings")
-        part = (tech, splat, own, image_splat, cross)
-        totals = part if totals is None else tuple(a + b for a, b in zip(totals, part))
+    totals, done = None, 0
+    try:
+        for offset, n in passes:
+            tech, splat, own, image_splat, cross, bad = render_pass(
+                sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent,
+                enabled)
+            if bad.sum():
+                raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
+                                   "estimates; please report the scene and settings")
+            part = (tech, splat, own, image_splat, cross)
+            totals = part if totals is None else tuple(a + b for a, b in zip(totals, part))
+            done += n
+            if bar is not None:
+                bar.update(n)
+    except KeyboardInterrupt:
+        if not interruptible or totals is None:
+            raise
+    finally:
         if bar is not None:
-            bar.update(n)
-    if bar is not None:
-        bar.close()
-    return totals
+            bar.close()
+    return totals, done
 
 
 def mean_and_stderr(total, total_sq, n):
@@ -216,7 +229,8 @@ def heuristic_code(mis: str, beta: float) -> int:
 
 def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, mis: str = "balance",
                       beta: float = 2.0, progress: bool = False, compiled=None,
-                      independent: bool = False, techniques=None) -> TechniqueImages:
+                      independent: bool = False, techniques=None,
+                      interruptible: bool = False) -> TechniqueImages:
     """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
@@ -227,12 +241,14 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     ``mis`` is the heuristic ("balance", "power" with exponent ``beta``, "max",
     "uniform", or "none": every weight 1); ``techniques`` restricts the techniques
     used ("pt", "lt" or a callable (k, s) → bool; see :func:`technique_mask`);
-    ``compiled`` reuses a ``compile_scene(scene)``; ``progress`` shows a bar.
+    ``compiled`` reuses a ``compile_scene(scene)``; ``progress`` shows a bar;
+    ``interruptible``: Ctrl-C keeps the passes already finished (``extra["interrupted"]``
+    is then True, and ``spp`` says how many samples are behind the images).
     Returns a :class:`TechniqueImages`.
     """
     check_settings(length, spp, seed)
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
-                      independent, techniques).lengths[0]
+                      independent, techniques, interruptible).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
@@ -244,7 +260,8 @@ def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16
 
 def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, seed: int = 0,
                mis: str = "balance", beta: float = 2.0, progress: bool = False, compiled=None,
-               independent: bool = False, techniques=None) -> BPTImages:
+               independent: bool = False, techniques=None,
+               interruptible: bool = False) -> BPTImages:
     """Bidirectional path tracing of lengths min_length … max_length.
 
     With sub-path reuse (the default), one camera and one light sub-path per sample
@@ -253,7 +270,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     returned with standard errors.  ``techniques`` restricts the techniques used
     (see :func:`technique_mask`; ``"pt"`` is a path tracer with next-event
     estimation): MIS then combines the enabled ones only, and the others' images
-    are zero.
+    are zero.  ``interruptible``: Ctrl-C keeps the passes already finished
+    (``interrupted`` and ``spp`` of the result say so).
     """
     check_settings(min_length, spp, seed, name="min_length")
     check_settings(max_length, spp, seed, name="max_length")
@@ -264,9 +282,11 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     P = sd.cam_pixels
     start = time.perf_counter()
     enabled = technique_mask(max_length, techniques)
-    tech, splat, own, image_splat, cross = run_passes(
-        sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress, enabled=enabled)
+    (tech, splat, own, image_splat, cross), done = run_passes(
+        sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress,
+        enabled=enabled, interruptible=interruptible)
     seconds = time.perf_counter() - start
+    interrupted, spp = done < spp, done
     out = []
     for k in range(min_length, max_length + 1):
         kk = k - min_length
@@ -287,13 +307,13 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
             image=image, image_stderr=image_err, can_sample=obstacle == CAN_SAMPLE, obstacle=obstacle,
-            samples=samples,
-            mis=mis, beta=float(beta), seconds=seconds))
+            samples=samples, mis=mis, beta=float(beta), seconds=seconds,
+            extra=dict(interrupted=True) if interrupted else {}))
     Kn = max_length - min_length + 1
     image, image_err = combined_image(own[0, Kn], own[1, Kn], image_splat[0, Kn], image_splat[1, Kn],
                                       cross[:, Kn], spp, P)
     return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=seconds,
-                     independent=independent)
+                     independent=independent, spp=spp, interrupted=interrupted)
 
 
 def compare_reuse(scene: Scene, min_length: int, max_length: int, spp: int = 64, seed: int = 0,
