@@ -13,7 +13,8 @@ from functools import lru_cache
 import numpy as np
 
 from .diagnosis import (ExerciseError, RTOL, as_number, call_exercise, diagnose_scalar,
-                        first_index, fmt, fmt_args, mistake_key, say, seeded_rng, unit_vectors)
+                        first_index, first_seen, fmt, fmt_args, mistake_key, say, seeded_rng, unit_vectors)
+from .path_integral import call_unchanged, check_boundary_cases, reject_low_precision, single_precision
 
 
 def reference_next_event_point_light(x, n_x, f_x, light_pos, intensity) -> float:
@@ -44,27 +45,34 @@ def check_next_event_point_light(next_event_point_light) -> None:
             continue
         rows.append((x, n, float(rng.uniform(0.05, 0.5)), lp, float(rng.uniform(0.2, 5)), c, r))
     names = ("x", "n_x", "f_x", "light_pos", "intensity")
-    got, wheres = [], []
+    got, wheres, raw = [], [], []
     for x, n, f, lp, I, c, r in rows:
         where = fmt_args(names, (x, n, f, lp, I))
-        got.append(as_number(call_exercise(next_event_point_light, (x.copy(), n.copy(), f, lp.copy(), I), head,
-                                           where), head, where))
+        out = call_unchanged(next_event_point_light, (x, n, f, lp, I), names, head, where)
+        got.append(as_number(out, head, where))
+        raw.append(out)
         wheres.append(where)
     got = np.array(got)
     f, I, c, r = (np.array([row[i] for row in rows]) for i in (2, 4, 5, 6))
     want = f * I * np.abs(c) / r
-    if np.allclose(got, want, rtol=RTOL, atol=0):
-        say(f"✓ Exercise 2.1: next_event_point_light is correct ({len(rows)} random inputs)")
+    cases = _next_event_boundary_cases()
+    if np.allclose(got, want, rtol=RTOL, atol=0) and not any(map(single_precision, raw)):
+        check_boundary_cases(head, next_event_point_light, cases, names, reference_next_event_point_light)
+        say(f"✓ Exercise 2.1: next_event_point_light is correct ({len(rows)} random inputs, "
+            f"{len(cases)} boundary cases)")
         return
-    why = ("A point light of intensity I (W·rad⁻¹) gives the irradiance E = I |cos θ_x| / r in the "
-           "plane (its power 2πI spreads over a circle of circumference 2πr), and x reflects "
-           "L = f_s · E toward the camera.")
+    reject_low_precision(head, got, want, wheres, raw)
+    if np.allclose(got, want, rtol=1e-3, atol=0):       # nearly right: the boundaries say why
+        check_boundary_cases(head, next_event_point_light, cases, names, reference_next_event_point_light)
+    why = ("A point light of intensity I (W·rad⁻¹) sends its power 2πI out over circles around it; "
+           "the irradiance is the power crossing a short piece of x's segment per unit length, and the "
+           "radiance x reflects toward the camera is f_s times the irradiance.")
     labels = {"f": "f_x", "I": "I", "c": "|cos θ_x|", "r": "r"}
     known = {
         mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D point light's falloff.", why),
         mistake_key(1, {"r": 1}): ("the division by the distance r is missing.", why),
         mistake_key(1, {"r": 2}): ("the cosine is computed from the unnormalised direction "
-                                   "light − x (n·(light − x) = r cos θ).", why),
+                                   "light − x (a dot product with light − x is r times the cosine).", why),
         mistake_key(1, {"c": -1}): ("the cosine at x is missing.", why),
         mistake_key(1, {"f": -1}): ("the BSDF value f_x is missing: E is the irradiance, the reflected "
                                     "radiance is f_x · E.", why),
@@ -72,7 +80,13 @@ def check_next_event_point_light(next_event_point_light) -> None:
         mistake_key(2 * math.pi, {}): ("a factor 2π too many: next-event estimation evaluates the light "
                                        "directly, no direction pdf (1/(2π)) is involved.", why),
         mistake_key(1 / (2 * math.pi), {}): ("a factor 1/(2π) too many: I is already per radian.", why),
-        mistake_key(1 / math.pi, {}): ("a factor 1/π too many.", why),
+        mistake_key(1 / math.pi, {}): ("a factor 1/π too many (a 3D habit: ρ/π is the 3D "
+                                       "Lambertian BSDF, and f_x is given).", why),
+        mistake_key(math.pi, {}): ("a factor π too many.", why),
+        mistake_key(2, {}): ("a factor 2 too many (f_x is the BSDF value already, ρ/2 included).", why),
+        mistake_key(0.5, {}): ("a factor 1/2 too many (f_x is the BSDF value already, ρ/2 included).", why),
+        mistake_key(1, {"r": -2}): ("1/r³: a power of distance for the falloff and the unnormalised "
+                                    "direction's r on top of the 3D 1/r²?", why),
     }
     signs = [("c", c, "negative where n_x points away from the light: use |cos θ_x| (normals are the "
                       "segments' front normals; surfaces are two-sided).")]
@@ -81,6 +95,25 @@ def check_next_event_point_light(next_event_point_light) -> None:
                      "camera sees x from the lit side, so use |cos θ_x|.")]
     diagnose_scalar(head, got, want, wheres, {"f": f, "I": I, "c": np.abs(c), "r": r}, labels, known,
                     signs, zeros)
+
+
+def _next_event_boundary_cases():
+    """Grazing light (E = 0 exactly), the light on the back side, tiny and huge distances."""
+    a = np.array
+    up = a([0.0, 1.0])
+    eps = ("distance to the light, where an ε added to it (r + ε, max(r, ε), r² + ε …) changes the "
+           "answer: x is never at the light here, so there is nothing to guard against.")
+    return [
+        ((a([0.0, 0.0]), up, 0.4, a([2.0, 0.0]), 1.0), "grazing light: the light lies in the plane of "
+         "x's segment (n_x ⟂ light − x), where the irradiance is exactly 0 (no nan, no error)."),
+        ((a([0.0, 0.0]), up, 0.4, a([0.5, -1.0]), 2.0), "a light on the back side of n_x (the front "
+         "normal; the surface is two-sided)."),
+        ((a([0.1, 0.2]), up, 0.3, a([0.1, 0.2 + 1e-6]), 1.0), "a tiny " + eps),
+        ((a([0.0, 0.0]), up, 0.3, a([3e-4, 4e-4]), 1.0), "a tiny " + eps),
+        ((a([0.0, 0.0]), up, 0.3, a([0.0, 1e7]), 5.0), "a huge distance to the light, 1e7: the "
+         "radiance is tiny but not 0."),
+        ((a([0.0, 0.0]), up, 0.0, a([0.0, 1.0]), 1.0), "a black surface, f_x = 0: the radiance is 0."),
+    ]
 
 
 @lru_cache(maxsize=None)
