@@ -150,84 +150,139 @@ def check_light_tracing_contribution(light_tracing_contribution) -> None:
 
     A light sub-path vertex y (normal n_y, throughput β, BSDF value f_y toward the
     camera) connected to the pinhole ``camera`` (a :class:`flatland.Camera`): the pixel
-    it lands in and β f_y G(y ↔ c) W_e with W_e = 1/(Δu cos³θ); (−1, 0.0) outside
-    the view.  Diagnoses, for the pixel: mirrored index, off by one, equal angles for
-    equal steps of u = tan θ, points outside the view not rejected; for the value:
-    cos⁴ (3D) for cos³, a missing cosine at either end, 1/r², a missing Δu.
+    it lands in and β f_y G(y ↔ c) W_e; (−1, 0.0) outside the view.  The vertices
+    include, for every camera, points just outside each edge of the view and just either
+    side of pixel edges.  Diagnoses, for the pixel: mirrored index, off by one, rounding
+    to the nearest or up, int() truncation (which puts points just left of the view in
+    pixel 0), pixel P accepted, equal angles for equal steps of u = tan θ, points outside
+    the view not rejected; for the value: cos⁴ (3D) for cos³, a missing cosine at either
+    end, a signed or clamped cosine at y, 1/r², a missing Δu, float32; and inputs changed
+    in place.
     """
     head = "Exercise 2.2 (light_tracing_contribution)"
     cams, rows = _light_tracing_inputs(seeded_rng())
     names = ("y", "n_y", "f_y", "beta", "camera")
-    gp, gv, wp, wv, wheres = [], [], [], [], []
+    gp, gv, wp, wv, wheres, raw = [], [], [], [], [], []
     for cam, y, n, f, beta, theta, r in rows:
         where = fmt_args(names[:4], (y, n, f, beta)) + (f", camera = Camera(position={fmt(np.asarray(cam.position))}, "
                                                         f"direction={fmt(cam.direction)}, fov={cam.fov:g}, pixels={cam.pixels})")
-        out = call_exercise(light_tracing_contribution, (y.copy(), n.copy(), f, beta, cam), head, where)
+        with np.errstate(all="ignore"):
+            out = call_unchanged(light_tracing_contribution, (y, n, f, beta, cam), names, head, where)
         try:
             pixel, value = out
         except (TypeError, ValueError):
             raise ExerciseError(f"{head}: should return a pair (pixel, value), got {out!r}\n"
                                 f"  on the input {where}") from None
         try:
+            if isinstance(pixel, (float, np.floating)) and not float(pixel).is_integer():
+                raise ValueError
             pixel = int(pixel)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise ExerciseError(f"{head}: the pixel should be a whole number (−1 outside the view), "
                                 f"got {pixel!r}\n  on the input {where}") from None
         gp.append(pixel)
         gv.append(as_number(value, head, where, "a number as the value"))
+        raw.append(value)
         p, v = reference_light_tracing_contribution(y, n, f, beta, cam)
         wp.append(p)
         wv.append(v)
         wheres.append(where)
     gp, gv, wp, wv = map(np.array, (gp, gv, wp, wv))
-    if np.array_equal(gp, wp) and np.allclose(gv, wv, rtol=RTOL, atol=0):
+    if np.array_equal(gp, wp) and np.allclose(gv, wv, rtol=RTOL, atol=0) and not any(map(single_precision, raw)):
         say(f"✓ Exercise 2.2: light_tracing_contribution is correct ({len(rows)} vertices, "
-            f"{len(cams)} cameras)")
+            f"{len(cams)} cameras, view and pixel edges included)")
         return
     _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows)
     inside = wp >= 0
     outside = ~inside
     if np.any((gp[outside] >= 0) | (gv[outside] != 0)):
-        i = first_index(outside & ((gp >= 0) | (gv != 0)))
-        raise ExerciseError(f"{head}: this vertex is outside the camera's view (behind it, or "
-                            f"|u| ≥ tan(φ/2)): return (−1, 0.0).\n  on the input {wheres[i]} "
-                            f"you returned ({gp[i]}, {fmt(gv[i])}).")
+        _diagnose_outside(head, gp, gv, wheres, rows, outside)
     theta = np.array([row[5] for row in rows])
     r = np.array([row[6] for row in rows])
     P = np.array([row[0].pixels for row in rows])
     du = np.array([row[0].pixel_width for row in rows])
     cos_c = np.cos(theta)
-    cos_y = np.array([abs(float(row[2] @ ((row[1] - np.asarray(row[0].position)) / row[6]))) for row in rows])
+    cos_y_signed = np.array([float(row[2] @ ((row[1] - np.asarray(row[0].position)) / row[6])) for row in rows])
+    cos_y = np.abs(cos_y_signed)
     f = np.array([row[3] for row in rows])
     beta = np.array([row[4] for row in rows])
-    why = ("β f_y G W_e with G = |cos θ_y| cos θ / r (one power of distance; θ is the angle at the "
-           "camera, from the view direction) and W_e = 1/(Δu cos³θ) in 2D (docs/conventions.md), so the "
-           "value is β f_y |cos θ_y| / (r Δu cos²θ).")
+    sel = inside
+    sel_wheres = [w for w, s in zip(wheres, sel) if s]
+    reject_low_precision(head, gv[sel], wv[sel], sel_wheres, [v for v, s in zip(raw, sel) if s])
+    why = ("The value is the factors of f_j on the connection: β, f_y, the geometry term of the edge "
+           "y ↔ c (the camera has no surface: its cosine is the one from the view direction) and the "
+           "camera's importance W_e, whose powers of cos θ come from du = dθ / cos²θ and from the "
+           "pixel being a mean over its width Δu (docs/conventions.md, \"Camera and pixels\").")
     labels = {"cc": "cos θ", "cy": "|cos θ_y|", "r": "r", "du": "Δu", "P": "P",
               "f": "f_y", "b": "β", "th": "tan(φ/2)"}
     known = {
-        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e = 1/(Δu cos⁴θ), which is "
+        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e has cos⁴θ, which is "
                                      "the 3D importance (in the plane it is cos³θ), or the cosine at the "
                                      "camera is missing from G.", why),
-        mistake_key(1, {"cc": 1}): ("your value has one cos θ too many: W_e = 1/(Δu cos³θ) (did you write "
-                                    "cos²θ?), times cos θ in G.", why),
+        mistake_key(1, {"cc": 1}): ("your value has one cos θ too many: W_e with cos²θ for cos³θ, or "
+                                    "the cosine at the camera counted twice.", why),
         mistake_key(1, {"cc": 2}): ("your value is cos²θ too small: W_e's 1/cos³θ is missing, or written as "
                                     "1/cos θ.", why),
         mistake_key(1, {"cc": 3}): ("W_e's 1/cos³θ is missing.", why),
         mistake_key(1, {"r": -1}): ("1/r² instead of 1/r: that is the 3D geometry term.", why),
         mistake_key(1, {"r": 1}): ("the 1/r of the geometry term is missing.", why),
+        mistake_key(1, {"r": 2}): ("the cosines are computed from the unnormalised direction y − c (a dot "
+                                   "product with y − c is r times the cosine).", why),
         mistake_key(1, {"du": 1}): ("the 1/Δu of W_e is missing (Δu = camera.pixel_width, the pixel's "
                                     "width on the image line).", why),
+        mistake_key(1, {"du": -1}): ("one 1/Δu too many: W_e has one.", why),
         mistake_key(1, {"P": -1}): ("you divide by the image's full width 2 tan(φ/2) instead of the pixel's "
                                     "width Δu.", why),
         mistake_key(1, {"cy": -1}): ("the cosine at y is missing from G.", why),
         mistake_key(1, {"f": -1}): ("f_y is missing.", why),
         mistake_key(1, {"b": -1}): ("the throughput β is missing.", why),
+        mistake_key(2 * math.pi, {}): ("a factor 2π too many: β already holds the light's 1/p_σ.", why),
+        mistake_key(1 / (2 * math.pi), {}): ("a factor 1/(2π) too many: β already holds the light's "
+                                             "direction pdf.", why),
     }
-    sel = inside
+    signs = [("cy", cos_y_signed[sel], "negative where n_y faces away from the camera: the cosine at y "
+                                       "is taken in absolute value (flatland's normals are front normals; "
+                                       "surfaces are two-sided).")]
+    zeros = [(cos_y_signed[sel] < 0, "0 wherever n_y faces away from the camera: you clamp the cosine at y "
+                                     "at zero.  flatland's normals are front normals and its surfaces "
+                                     "two-sided: take the cosine in absolute value.")]
     fac = {"cc": cos_c, "cy": cos_y, "r": r, "du": du, "P": P.astype(float), "f": f, "b": beta}
-    diagnose_scalar(head, gv[sel], wv[sel], [w for w, s in zip(wheres, sel) if s],
-                    {k: v[sel] for k, v in fac.items()}, labels, known)
+    diagnose_scalar(head, gv[sel], wv[sel], sel_wheres, {k: v[sel] for k, v in fac.items()}, labels, known,
+                    signs, zeros)
+
+
+def _image_coordinate(rows):
+    """x = (u + tan(φ/2)) / Δu of every row: pixel j holds j ≤ x < j + 1."""
+    return np.array([(math.tan(row[5]) + row[0].tan_half) / row[0].pixel_width for row in rows])
+
+
+def _diagnose_outside(head, gp, gv, wheres, rows, outside):
+    """Raise an ExerciseError for a vertex outside the view that got a pixel or a value."""
+    P = np.array([row[0].pixels for row in rows])
+    x = _image_coordinate(rows)
+    wrong = outside & ((gp >= 0) | (gv != 0))
+    i = first_index(wrong)
+    seen = f"  on the input {wheres[i]} you returned ({gp[i]}, {fmt(gv[i])})."
+    in_pixel = outside & (gp >= 0)
+    behind = np.array([abs(row[5]) >= math.pi / 2 for row in rows])
+    if in_pixel.any():
+        j = first_index(in_pixel)
+        seen = f"  on the input {wheres[j]} you returned ({gp[j]}, {fmt(gv[j])})."
+        if np.all((gp[in_pixel] == 0) & (x[in_pixel] > -1) & (x[in_pixel] < 0)):
+            raise ExerciseError(f"{head}: a vertex just left of the view lands in pixel 0: int() truncates "
+                                f"toward zero, so −1 < (u + tan(φ/2)) / Δu < 0 becomes 0 instead of a "
+                                f"pixel left of pixel 0.  Round toward −∞, or test u itself against the "
+                                f"view.\n{seen}")
+        if np.all((gp[in_pixel] == P[in_pixel]) & ~behind[in_pixel]):
+            raise ExerciseError(f"{head}: a vertex just right of the view lands in pixel P = camera.pixels, "
+                                f"which does not exist: the pixels are 0 … P − 1, and the right edge of "
+                                f"the view, u = tan(φ/2), belongs to none.\n{seen}")
+        if np.all(behind[in_pixel]):
+            raise ExerciseError(f"{head}: a vertex behind the camera (ω · d ≤ 0) got a pixel: the ray from "
+                                f"it reaches the image line through the back of the camera, which a "
+                                f"pinhole does not see.\n{seen}")
+    raise ExerciseError(f"{head}: this vertex is outside the camera's view (behind it, or "
+                        f"|u| ≥ tan(φ/2)): return (−1, 0.0).\n{seen}")
 
 
 def _light_tracing_inputs(rng):
@@ -255,7 +310,30 @@ def _light_tracing_inputs(rng):
                 n = -w + 0.1 * rt
                 n = n / np.hypot(*n)
             rows.append((cam, y, n, float(rng.uniform(0.05, 0.5)), float(rng.uniform(0.5, 20)), theta, r))
+        rows += _edge_rows(rng, cam)
     return cams, rows
+
+
+def _edge_rows(rng, cam):
+    """Vertices where pixel mistakes live: just outside each edge of the view (within one
+    pixel), just inside it, and just either side of three inner pixel edges."""
+    T, du, P = cam.tan_half, cam.pixel_width, cam.pixels
+    tiny = 1e-6 * du
+    us = [-T - 0.5 * du, -T - 0.05 * du, -T - tiny, -T + tiny, T - tiny, T + tiny, T + 0.05 * du,
+          T + 0.5 * du]
+    for j in sorted({1, P // 2, P - 1} - {0, P}):
+        us += [-T + j * du - tiny, -T + j * du + tiny]
+    rows = []
+    for u in us:
+        theta = math.atan(u)
+        r = math.exp(rng.uniform(math.log(0.2), math.log(3)))
+        w = math.cos(theta) * cam.direction + math.sin(theta) * cam.right
+        y = np.asarray(cam.position) + r * w
+        (n,) = unit_vectors(rng, 1)
+        if abs(float(n @ w)) < 0.05:
+            n = -w
+        rows.append((cam, y, n, float(rng.uniform(0.05, 0.5)), float(rng.uniform(0.5, 20)), theta, r))
+    return rows
 
 
 def _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows):
@@ -276,10 +354,22 @@ def _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows):
         if np.array_equal(gp[inside], (P - 1 - wp)[inside]):
             raise ExerciseError(f"{head}: the pixel index is mirrored (you count from the right).\n"
                                 f"  {conv}\n{seen}")
+        x = _image_coordinate(rows)
+        for other, what in ((np.round(x), "you round to the nearest pixel: pixel j is the whole interval "
+                                          "j ≤ (u + tan(φ/2)) / Δu < j + 1, so round down"),
+                            (np.ceil(x), "you round up: pixel j is the interval j ≤ (u + tan(φ/2)) / Δu "
+                                         "< j + 1, so round down"),
+                            (np.floor(x) + 1, "your pixels are one too far right: pixel 0 is the leftmost "
+                                              "(indices start at 0)"),
+                            (np.floor(x) - 1, "your pixels are one too far left: pixel 0 starts at the left "
+                                              "edge of the view, u = −tan(φ/2)")):
+            other = np.where((other >= 0) & (other < P), other, -1).astype(int)   # rejected off the image
+            if np.array_equal(gp[inside], other[inside]):
+                raise ExerciseError(f"{head}: {what}.\n  {conv}\n{seen}")
         returned = inside & (gp >= 0)
         if np.all(np.abs(gp - wp)[returned] <= 1) and not np.array_equal(gp[returned], wp[returned]):
-            raise ExerciseError(f"{head}: the pixel is off by one on some inputs: round down, "
-                                f"j = floor((u + tan(φ/2)) / Δu).\n  {conv}\n{seen}")
+            raise ExerciseError(f"{head}: the pixel is off by one on some inputs (rounding, or the "
+                                f"origin of u).\n  {conv}\n{seen}")
         if np.array_equal(gp[inside], np.clip(angle_pixel, 0, P - 1)[inside]):
             raise ExerciseError(f"{head}: your pixels are equal steps of the angle θ; they are equal "
                                 f"steps of u = tan θ on the image line.\n  {conv}\n{seen}")

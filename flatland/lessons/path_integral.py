@@ -184,11 +184,6 @@ def check_geometry_term(geometry_term) -> None:
         mistake_key(1, {"cx": -1, "cy": -1}): ("both cosines are missing.", planar),
         mistake_key(1, {"cx": 1}): ("the cosine at x appears twice.", planar),
         mistake_key(1, {"cy": 1}): ("the cosine at y appears twice.", planar),
-        mistake_key(2, {}): ("a constant factor 2 too many (G has no constant: the 2 of ∫ G dℓ = 2 "
-                             "is an integral over a whole floor).", planar),
-        mistake_key(0.5, {}): ("a constant factor 1/2 too many (the 1/2 of ρ/2 belongs to the BSDF, "
-                               "not to G).", planar),
-        mistake_key(1 / math.pi, {}): ("a factor 1/π too many (a 3D habit; G has no constant).", planar),
     }
     d = np.array([row[2] - row[0] for row in rows]) / r[:, None]
     nxs = np.array([row[1] for row in rows])
