@@ -216,8 +216,8 @@ def check_light_tracing_contribution(light_tracing_contribution) -> None:
     labels = {"cc": "cos θ", "cy": "|cos θ_y|", "r": "r", "du": "Δu", "P": "P",
               "f": "f_y", "b": "β", "th": "tan(φ/2)"}
     known = {
-        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e has cos⁴θ, which is "
-                                     "the 3D importance (in the plane it is cos³θ), or the cosine at the "
+        mistake_key(1, {"cc": -1}): ("your value is 1/cos θ too large: either W_e = 1/(Δu cos⁴θ), which is "
+                                     "the 3D importance (in the plane it has cos³θ), or the cosine at the "
                                      "camera is missing from G.", why),
         mistake_key(1, {"cc": 1}): ("your value has one cos θ too many: W_e with cos²θ for cos³θ, or "
                                     "the cosine at the camera counted twice.", why),
@@ -268,16 +268,16 @@ def _diagnose_outside(head, gp, gv, wheres, rows, outside):
     if in_pixel.any():
         j = first_index(in_pixel)
         seen = f"  on the input {wheres[j]} you returned ({gp[j]}, {fmt(gv[j])})."
-        if np.all((gp[in_pixel] == 0) & (x[in_pixel] > -1) & (x[in_pixel] < 0)):
+        if np.all((gp[wrong] == 0) & (x[wrong] > -1) & (x[wrong] < 0)):
             raise ExerciseError(f"{head}: a vertex just left of the view lands in pixel 0: int() truncates "
                                 f"toward zero, so −1 < (u + tan(φ/2)) / Δu < 0 becomes 0 instead of a "
                                 f"pixel left of pixel 0.  Round toward −∞, or test u itself against the "
                                 f"view.\n{seen}")
-        if np.all((gp[in_pixel] == P[in_pixel]) & ~behind[in_pixel]):
+        if np.all((gp[wrong] == P[wrong]) & ~behind[wrong]):
             raise ExerciseError(f"{head}: a vertex just right of the view lands in pixel P = camera.pixels, "
                                 f"which does not exist: the pixels are 0 … P − 1, and the right edge of "
                                 f"the view, u = tan(φ/2), belongs to none.\n{seen}")
-        if np.all(behind[in_pixel]):
+        if np.all(behind[wrong]):
             raise ExerciseError(f"{head}: a vertex behind the camera (ω · d ≤ 0) got a pixel: the ray from "
                                 f"it reaches the image line through the back of the camera, which a "
                                 f"pinhole does not see.\n{seen}")
