@@ -51,40 +51,45 @@ from flatland import lessons as lc
 plt = lc.pyplot()          # Agg when run as a script: figures go to lessons/figures/
 
 # %% [markdown]
-# ## 1. The geometry term has one power of distance
+# ## 1. The geometry term in the plane
 #
 # In the plane, a short piece $d\ell$ of a segment at distance $r$, tilted by
 # $\theta_y$ from the line of sight, subtends the plane angle
 #
 # $$ d\theta = \frac{|\cos\theta_y|\, d\ell}{r} $$
 #
-# (an arc of a circle of radius $r$ is $r$ times its angle).  Radiance leaving $x$
-# in the projected angle $|\cos\theta_x|\,d\theta$ therefore reaches $d\ell(y)$ with
-# the factor
+# (an arc of a circle of radius $r$ is $r$ times its angle).  Radiance $L$ leaving $x$
+# is measured per unit of *projected* angle, $|\cos\theta_x|\,d\theta$, where
+# $\theta_x$ is the tilt of the direction $x \to y$ from $x$'s normal.  The
+# **geometry term** $G(x \leftrightarrow y)$ is the factor that turns "per unit
+# projected angle at $x$" into "per unit length $d\ell(y)$ at $y$": the power that
+# $x$'s piece $d\ell(x)$ sends into the piece $d\ell(y)$ is
+# $L\, G(x \leftrightarrow y)\, d\ell(x)\, d\ell(y)$, times a visibility
+# $V(x, y) \in \{0, 1\}$.  It is symmetric in $x$ and $y$.
 #
-# $$ G(x \leftrightarrow y) = V(x, y)\, \frac{|\cos\theta_x|\,|\cos\theta_y|}{\|x - y\|}. $$
-#
-# In 3D a patch subtends the solid angle $\cos\theta_y\, dA / r^2$, hence the $1/r^2$
-# you may know; in flatland it is $1/r$.  The cosines are taken in absolute value:
-# flatland's surfaces are two-sided, and a segment's normal is its *front* normal,
-# which may point away from the other point.
+# In 3D a patch subtends the solid angle $\cos\theta_y\, dA / r^2$, and the 3D
+# geometry term follows from it; flatland's follows from the plane angle above.
+# Flatland's surfaces are two-sided, and a segment's normal is its *front* normal,
+# which may point away from the other point: a tilt is a tilt on either side
+# (`docs/conventions.md`, "The geometry term and changes of measure").
 
 # %% [markdown]
 # ### Exercise 1.1 — `geometry_term(x, nx, y, ny)`
 #
 # Return $G(x \leftrightarrow y)$ for points `x`, `y` (numpy arrays of two numbers)
-# with unit normals `nx`, `ny`.  Take $V = 1$ (nothing in between).
-# $\cos\theta_x$ is the cosine between `nx` and the direction from x to y,
-# $\cos\theta_y$ between `ny` and the direction from y to x.
+# with unit normals `nx`, `ny`.  Take $V = 1$ (nothing in between).  Derive it from
+# the two facts above: the projected angle at $x$, and the plane angle that $d\ell(y)$
+# subtends from $x$.  The check also tries grazing edges and tiny and huge distances,
+# and it checks that your function leaves its arguments unchanged.
 
 # %% tags=["exercise"]
 def geometry_term(x, nx, y, ny):
-    """G(x ↔ y) = |cos θ_x| |cos θ_y| / ‖x − y‖, visibility 1.
+    """The geometry term G(x ↔ y) in the plane, visibility 1.
 
     x, y: points (numpy arrays of 2); nx, ny: unit normals at x and y.
     """
     # your code here
-    raise NotImplementedError("Exercise 1.1: write geometry_term — G = V |cos θ_x| |cos θ_y| / ‖x − y‖ (one power of distance in 2D)")
+    raise NotImplementedError("Exercise 1.1: write geometry_term — the geometry term G(x ↔ y) of two points of flatland's segments, visibility 1")
 
 
 # %%
@@ -137,16 +142,10 @@ lc.show(fig, "geometry_term")
 # A sampler that picks a **direction** at $x$ has a density $p_\sigma(\omega)$ in
 # plane angle (rad⁻¹).  The ray hits the first surface at $y$; the same event, seen
 # as a choice of the **point** $y$, has a density per unit length (m⁻¹), $p_A(y)$.
-# Since the directions $d\theta$ reach the arc length
-# $d\ell = \|x - y\|\, d\theta / |\cos\theta_y|$,
-#
-# $$ p_A(y) = p_\sigma(\omega)\, \frac{d\theta}{d\ell} = p_\sigma(\omega)\, \frac{|\cos\theta_y|}{\|x - y\|}. $$
-#
-# With the *projected*-angle density $p^\perp = p_\sigma / |\cos\theta_x|$ this is
-# the course's "digression" slide, $p_A(y) = p^\perp(x \to y)\, G(x \leftrightarrow y)$
-# (for $V = 1$): sampling a direction and shooting a ray importance-samples the
-# geometry term of that edge — which a *connection* between two given points never
-# does (lessons 3 and 5).
+# It is one event, so it has one probability: the directions $d\theta$ around
+# $\omega$ and the piece $d\ell$ of $y$'s segment that they reach carry the same,
+# $p_A(y)\, d\ell = p_\sigma(\omega)\, d\theta$.  How long that piece is, you found
+# in section 1.
 #
 # The path density $p(\bar x)$ in $f_j / p$ is a product of such per-vertex area
 # densities, one for each $x_i$.
@@ -156,19 +155,27 @@ lc.show(fig, "geometry_term")
 #
 # Convert a direction density `pdf_angle` (rad⁻¹) at x into the density (m⁻¹) of the
 # point y the ray hits: `cos_y` is the cosine at y between its normal and the ray
-# (signed: it is measured against y's front normal), `dist` is ‖x − y‖.
+# (signed: it is measured against y's front normal, and a ray may hit the back side),
+# `dist` is ‖x − y‖.  The check also tries grazing rays ($\cos\theta_y = 0$) and tiny
+# and huge distances.
 
 # %% tags=["exercise"]
 def angle_to_area(pdf_angle, cos_y, dist):
-    """p_A(y) = p_σ(ω) |cos θ_y| / ‖x − y‖ (m⁻¹) from p_σ (rad⁻¹)."""
+    """The density per metre (m⁻¹) of the point y hit by a ray sampled with pdf_angle (rad⁻¹)."""
     # your code here
-    raise NotImplementedError("Exercise 1.2: write angle_to_area — p_A(y) = p_σ(ω) |cos θ_y| / ‖x − y‖ (a density per radian at x becomes one per metre at y)")
+    raise NotImplementedError("Exercise 1.2: write angle_to_area — the density per metre at y of a ray sampled per radian at x")
 
 
 # %%
 lc.check_angle_to_area(angle_to_area)
 
 # %% [markdown]
+# Written with the *projected*-angle density $p^\perp = p_\sigma / |\cos\theta_x|$,
+# your conversion is the course's "digression" slide,
+# $p_A(y) = p^\perp(x \to y)\, G(x \leftrightarrow y)$ (for $V = 1$): sampling a
+# direction and shooting a ray importance-samples the geometry term of that edge —
+# which a *connection* between two given points never does (lessons 3 and 5).
+#
 # **Check it on samples.**  Flatland's diffuse surfaces sample cosine-distributed
 # directions, $\theta = \arcsin(2u - 1)$ with $p_\sigma(\theta) = \cos\theta / 2$
 # (`flatland.kernels.sampling.sample_cosine`).  From $x$ at height $h$, facing down,

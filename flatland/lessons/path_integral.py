@@ -168,7 +168,7 @@ def check_geometry_term(geometry_term) -> None:
     labels = {"cx": "|cos θ_x|", "cy": "|cos θ_y|", "r": "‖x − y‖"}
     planar = ("In the plane, the angle a short piece of segment subtends falls off like an arc's "
               "(arc = radius × angle), not like a patch's solid angle in 3D; and each end contributes "
-              "the cosine of its own tilt (docs/conventions.md, \"Geometry term\").")
+              "the cosine of its own tilt (docs/conventions.md, \"The geometry term and changes of measure\").")
     known = {
         mistake_key(1, {"r": -1}): ("one power of distance too many: 1/r² instead of 1/r (that is the 3D "
                                     "geometry term).", planar),
