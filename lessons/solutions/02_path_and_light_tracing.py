@@ -66,17 +66,20 @@ lc.show(fig, "scenes")
 # %% [markdown]
 # ## 1. Next-event estimation toward a point light ($s = 1$)
 #
-# A camera ray through pixel $j$ (its direction sampled uniformly in $u$ on the image
-# line, so the camera's weight $W_e \cos\theta / p_\sigma$ is exactly 1) hits the
-# floor at $x$.  A camera sub-path cannot hit a point light ($s = 0$ is impossible),
-# so the path is completed by **connecting** $x$ to the light.  A point light of
-# intensity $I$ gives the irradiance
+# The camera's end of $f_j$ is its **importance** $W_e^{(j)}$, the counterpart of the
+# light's $L_e$: how much pixel $j$ responds to radiance arriving along a ray
+# (section 2 writes it out).  A camera ray through pixel $j$, its direction sampled
+# uniformly in $u$ on the image line, has a density that cancels the camera's factors
+# $W_e \cos\theta$ exactly, so each ray starts with the weight 1.  It hits the floor
+# at $x$.  A camera sub-path cannot hit a point light ($s = 0$ is impossible), so the
+# path is completed by **connecting** $x$ to the light.
 #
-# $$ E(x) = \frac{I\, |\cos\theta_x|}{r} \qquad\text{(in 3D: } I\cos\theta / r^2\text{)}, $$
-#
-# its power $2\pi I$ spread over a circle of circumference $2\pi r$.  The radiance
-# that $x$ reflects toward the camera is $f_s \cdot E$, and the estimate of the
-# pixel is its mean over the camera rays.
+# A point light of **intensity** $I$ (W·rad⁻¹) radiates $I$ watts per radian in
+# every direction, its power $2\pi I$ in all.  The irradiance $E(x)$ (W·m⁻¹) is the
+# power that crosses $x$'s segment per unit length there; the radiance that $x$
+# reflects toward the camera is $f_s \cdot E$, and the estimate of the pixel is its
+# mean over the camera rays.  (In 3D you may know $E = I\cos\theta / r^2$; flatland
+# is not 3D, and lesson 1 says how a plane angle meets a segment.)
 
 # %% [markdown]
 # ### Exercise 2.1 — `next_event_point_light(x, n_x, f_x, light_pos, intensity)`
@@ -84,11 +87,15 @@ lc.show(fig, "scenes")
 # Return the radiance reflected toward the camera by the point `x` (unit normal
 # `n_x`, BSDF value `f_x` for this pair of directions) lit by a point light at
 # `light_pos` of intensity `intensity`.  Visibility is 1 and the camera sees `x` from
-# the lit side; `n_x` is the front normal and may point away from the light.
+# the lit side; `n_x` is the front normal and may point away from the light.  Derive
+# $E$ first: the light's flux through a short piece $d\ell$ of $x$'s segment is $I$
+# times the angle that piece subtends from the light.  The check also tries a
+# grazing light and tiny and huge distances, and checks that your function leaves its
+# arguments unchanged.
 
 # %% tags=["exercise"]
 def next_event_point_light(x, n_x, f_x, light_pos, intensity):
-    """f_x · E with E = I |cos θ_x| / r: the point light's contribution reflected at x."""
+    """The radiance x reflects toward the camera, lit by a point light (visibility 1)."""
     d = light_pos - x
     r = math.hypot(d[0], d[1])
     return f_x * intensity * abs(n_x @ d) / r / r
@@ -153,19 +160,21 @@ print("path tracer (s = 1) vs quadrature, mean over pixels:",
 # %% [markdown]
 # ### Exercise 2.2 — `light_tracing_contribution(y, n_y, f_y, beta, camera)`
 #
-# Return `(pixel, value)`: the pixel the connection $y \to c$ lands in, and
-# $\beta\, f_y\, G(y \leftrightarrow c)\, W_e$.  `camera` is a `flatland.Camera`:
+# Return `(pixel, value)`: the pixel the connection $y \to c$ lands in, and the
+# factors of $f_j / p$ on the connection, $\beta\, f_y\, G(y \leftrightarrow c)\, W_e$.  `camera` is a `flatland.Camera`:
 # `camera.position` ($c$), `camera.direction` ($d$), `camera.right` ($r$, $d$ turned
 # clockwise), `camera.tan_half` ($\tan(\varphi/2)$), `camera.pixel_width` ($\Delta u$)
 # and `camera.pixels` ($P$).  Pixel $j$ covers
 # $u \in [-\tan(\varphi/2) + j\Delta u,\; -\tan(\varphi/2) + (j+1)\Delta u)$ with
 # $u = (\omega \cdot r)/(\omega \cdot d)$; pixel 0 is the leftmost.  Return
-# `(-1, 0.0)` when $y$ is behind the camera or outside its field of view.
-# Visibility is 1.
+# `(-1, 0.0)` when $y$ is behind the camera or outside its field of view (the view is
+# $-\tan(\varphi/2) \le u < \tan(\varphi/2)$; a point just left of it is in no pixel).
+# Visibility is 1.  The check tries points just outside each edge of the view and
+# just either side of pixel edges.
 
 # %% tags=["exercise"]
 def light_tracing_contribution(y, n_y, f_y, beta, camera):
-    """(pixel, β f_y G(y ↔ c) W_e) for a light sub-path vertex y connected to the pinhole."""
+    """(pixel, value) of a light sub-path vertex y connected to the pinhole, (−1, 0.0) outside the view."""
     c = np.asarray(camera.position)
     d = y - c
     r = math.hypot(d[0], d[1])
