@@ -104,12 +104,12 @@ def _next_event_boundary_cases():
     eps = ("distance to the light, where an ε added to it (r + ε, max(r, ε), r² + ε …) changes the "
            "answer: x is never at the light here, so there is nothing to guard against.")
     return [
+        ((a([0.1, 0.2]), up, 0.3, a([0.1, 0.2 + 1e-6]), 1.0), "a tiny " + eps),
+        ((a([0.0, 0.0]), up, 0.3, a([3e-4, 4e-4]), 1.0), "a tiny " + eps),
         ((a([0.0, 0.0]), up, 0.4, a([2.0, 0.0]), 1.0), "grazing light: the light lies in the plane of "
          "x's segment (n_x ⟂ light − x), where the irradiance is exactly 0 (no nan, no error)."),
         ((a([0.0, 0.0]), up, 0.4, a([0.5, -1.0]), 2.0), "a light on the back side of n_x (the front "
          "normal; the surface is two-sided)."),
-        ((a([0.1, 0.2]), up, 0.3, a([0.1, 0.2 + 1e-6]), 1.0), "a tiny " + eps),
-        ((a([0.0, 0.0]), up, 0.3, a([3e-4, 4e-4]), 1.0), "a tiny " + eps),
         ((a([0.0, 0.0]), up, 0.3, a([0.0, 1e7]), 5.0), "a huge distance to the light, 1e7: the "
          "radiance is tiny but not 0."),
         ((a([0.0, 0.0]), up, 0.0, a([0.0, 1.0]), 1.0), "a black surface, f_x = 0: the radiance is 0."),
@@ -357,10 +357,10 @@ def _diagnose_light_tracing_pixels(head, gp, wp, wheres, rows):
         x = _image_coordinate(rows)
         for other, what in ((np.round(x), "you round to the nearest pixel: pixel j is the whole interval "
                                           "j ≤ (u + tan(φ/2)) / Δu < j + 1, so round down"),
-                            (np.ceil(x), "you round up: pixel j is the interval j ≤ (u + tan(φ/2)) / Δu "
-                                         "< j + 1, so round down"),
-                            (np.floor(x) + 1, "your pixels are one too far right: pixel 0 is the leftmost "
-                                              "(indices start at 0)"),
+                            (np.floor(x) + 1, "your pixels are one too far right: you round up "
+                                              "(ceil), or count the pixels from 1; pixel 0 is the "
+                                              "leftmost, and pixel j is the interval j ≤ (u + tan(φ/2)) "
+                                              "/ Δu < j + 1"),
                             (np.floor(x) - 1, "your pixels are one too far left: pixel 0 starts at the left "
                                               "edge of the view, u = −tan(φ/2)")):
             other = np.where((other >= 0) & (other < P), other, -1).astype(int)   # rejected off the image

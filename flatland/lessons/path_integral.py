@@ -53,11 +53,11 @@ def reject_low_precision(head, got, want, wheres, raw=()):
                                 f"or numpy's default).\n  on the input {where}")
     got, want = np.asarray(got, float), np.asarray(want, float)
     err = got - want                    # rounding errors go both ways; an ε in a formula does not
-    if np.all(np.isfinite(got)) and np.allclose(got, want, rtol=1e-6, atol=0) \
+    if np.all(np.isfinite(got)) and np.allclose(got, want, rtol=1e-4, atol=0) \
             and not np.allclose(got, want, rtol=RTOL, atol=0) and (err > 0).any() and (err < 0).any():
         i = first_index(~np.isclose(got, want, rtol=RTOL, atol=0))
         rel = float(np.max(np.abs(got - want) / np.maximum(np.abs(want), 1e-300)))
-        raise ExerciseError(f"{head}: right to about 7 significant digits only (relative error up to "
+        raise ExerciseError(f"{head}: right to about 7 significant digits only, or fewer (relative error up to "
                             f"{rel:.1e}): the computation runs in single precision (float32) somewhere. "
                             "Compute in float64 (Python floats or numpy's default).\n"
                             f"{first_seen(wheres[i], got[i], want[i])}")
