@@ -312,3 +312,25 @@ def test_exercise_2_1_does_not_spell_out_the_irradiance():
     with pytest.raises(ExerciseError) as err:
         lc.check_next_event_point_light(lambda x, n, f, l, I: _nee(x, n, f, l, I, power=2))
     assert "I |cos θ_x| / r" not in str(err.value) and "|cos θ_x|" not in str(err.value).split("yours /")[0]
+
+
+# ------------------------------------------------ no crash inside a check, whatever comes back
+
+GARBAGE = [math.nan, math.inf, -math.inf, None, "0.5", np.zeros(3), np.float32(math.nan), -1.0, 0.0, 1e308]
+
+
+@pytest.mark.parametrize("out", GARBAGE, ids=[repr(g)[:20] for g in GARBAGE])
+@pytest.mark.parametrize("name", ["geometry_term", "angle_to_area", "next_event_point_light"])
+def test_any_answer_gives_an_exercise_error_not_a_crash(name, out):
+    with np.errstate(all="ignore"), pytest.raises(ExerciseError, match=r"^Exercise \d\.\d"):
+        getattr(lc, f"check_{name}")(lambda *args: out)
+
+
+PAIRS = [(0, math.nan), (math.nan, 1.0), (math.inf, 1.0), (-1, math.inf), (10 ** 30, 1.0), (0, None),
+         (np.int64(3), np.float32(1.0)), (-1, -1.0), ([0], 1.0), (0, np.zeros(2))]
+
+
+@pytest.mark.parametrize("out", PAIRS, ids=[repr(p)[:30] for p in PAIRS])
+def test_any_pair_gives_an_exercise_error_not_a_crash(out):
+    with np.errstate(all="ignore"), pytest.raises(ExerciseError, match=r"^Exercise 2\.2"):
+        lc.check_light_tracing_contribution(lambda *args: out)
