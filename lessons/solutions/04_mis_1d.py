@@ -56,28 +56,34 @@ lc.show(fig, "problem")
 # %% [markdown]
 # ## The heuristics
 #
-# Veach's **balance heuristic** gives technique $i$ the share of the combined density
-# that it contributes, counting each technique as many times as it takes samples:
+# A sample at $x$ drawn by technique $i$ could have been drawn by any technique $j$
+# with $p_j(x) > 0$, and technique $j$ draws $n_j$ samples.  Veach's **balance
+# heuristic** is the choice of weights under which a sample's weighted contribution
+# $\frac{1}{n_i} w_i(x) f(x)/p_i(x)$ is the same whichever technique drew it: $f(x)$
+# divided by the density of all the samples together — as the slide's one-sample
+# mixture estimator divides by the mixture density $(p_a + p_b)/2$.  Derive the weights
+# from that (they sum to 1, and $w_i = 0$ where $p_i = 0$).
 #
-# $$ w_i(x) = \frac{n_i\, p_i(x)}{\sum_j n_j\, p_j(x)}. $$
-#
-# With it, $F$ divides each $f$ by the *mixture* density $\sum_j n_j p_j / \sum_j n_j$,
-# as the slide's $f / [(p_a + p_b)/2]$ does.  The **power heuristic** sharpens the
-# weights toward the technique with the larger density,
-#
-# $$ w_i(x) = \frac{(n_i\, p_i(x))^\beta}{\sum_j (n_j\, p_j(x))^\beta}, \qquad \beta = 2 \text{ usually}. $$
+# The **power heuristic** sharpens the weights toward the technique with the larger
+# $n_j p_j$: it raises each technique's $n_j p_j$ to a power $\beta$ ($\beta = 2$
+# usually) and then shares the weight as the balance heuristic does ($\beta = 1$ is the
+# balance heuristic).
 
 # %% [markdown]
 # ### Exercise 4.1 — `balance_heuristic(i, pdfs, counts)`
 #
-# `pdfs[j]` is $p_j(x)$ for every technique $j$ (a numpy array; some may be 0),
-# `counts[j]` is $n_j$ (a numpy array of integers).  Return $w_i(x)$.
+# `pdfs[j]` is $p_j(x)$ for every technique $j$ (a numpy array of float64; some may be
+# 0), `counts[j]` is $n_j$ (a numpy array of integers).  Return the balance heuristic's
+# $w_i(x)$.  Where every pdf is 0 no technique can sample $x$: return 0 there (a
+# convention, as in flatland's kernels).  The caller passes the same arrays for every
+# $i$: do not change them.
 
 # %% tags=["exercise"]
 def balance_heuristic(i, pdfs, counts):
-    """w_i = n_i p_i / Σ_j n_j p_j."""
-    q = counts * pdfs
-    return q[i] / q.sum()
+    """Technique i's weight under the balance heuristic, with the sample counts."""
+    q = counts * pdfs                 # a new array: the caller's pdfs are unchanged
+    total = q.sum()                   # n_i p_i / Σ_j n_j p_j: f / (the density of all samples)
+    return q[i] / total if total > 0 else 0.0
 
 
 # %%
@@ -86,15 +92,21 @@ lc.check_balance_heuristic(balance_heuristic)
 # %% [markdown]
 # ### Exercise 4.2 — `power_heuristic(i, pdfs, counts, beta=2.0)`
 #
-# Return $(n_i p_i)^\beta / \sum_j (n_j p_j)^\beta$.  Path densities are products of
-# many factors and can be as large as $10^{170}$ or as small as $10^{-170}$: make
-# sure $(n p)^\beta$ neither overflows nor underflows.
+# Return the power heuristic's $w_i(x)$ with the exponent `beta`, under the same rules
+# as 4.1.  Path densities are products of many factors: they can be as large as
+# $10^{170}$ or as small as $10^{-170}$, and at one and the same $x$ one technique's
+# density can be $10^{10}$ and another's $10^{-170}$.  The weights are ordinary numbers
+# between 0 and 1 whatever the densities; yours must be too, although
+# $(10^{170})^2$ is beyond the largest float64 and $(10^{-170})^2$ below the smallest.
 
 # %% tags=["exercise"]
 def power_heuristic(i, pdfs, counts, beta=2.0):
-    """w_i = (n_i p_i)^β / Σ_j (n_j p_j)^β, relative to the largest n_j p_j (no overflow)."""
+    """Technique i's weight under the power heuristic with exponent beta, with the sample counts."""
     q = counts * pdfs
-    q = q / q.max()                 # the weights are unchanged, the largest term is 1
+    top = q.max()
+    if not top > 0:
+        return 0.0                  # no technique can sample x
+    q = q / top                     # the weights are unchanged, the largest term is 1: no overflow
     t = q ** beta
     return t[i] / t.sum()
 
@@ -229,8 +241,9 @@ print(f"Veach's bound for n = (1, 4): Var(balance) ≤ Var(any weights) + (1 −
 #
 # * MIS: weighted contributions $w_i f/p_i$ with $\sum_i w_i = 1$; unbiased for any
 #   such weights.
-# * Balance heuristic $n_i p_i/\sum_j n_j p_j$: divide by the mixture of what was
-#   sampled.  Power heuristic: $(n_i p_i)^\beta / \sum_j (n_j p_j)^\beta$, computed
-#   relative to the largest term.
+# * Balance heuristic: every sample's $f$ divided by the density of everything that was
+#   sampled, each technique counted once per sample it takes.  Power heuristic: the
+#   same shares raised to $\beta$, sharper; computed so that no density over- or
+#   underflows.
 # * Next (lesson 5): the techniques are the bidirectional ones, $x$ is a whole path,
 #   and $p_i$ is the density with which technique $s$ samples it.
