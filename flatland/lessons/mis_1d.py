@@ -252,10 +252,6 @@ def check_power_heuristic(power_heuristic) -> None:
                  "numerator only, so the weights do not sum to 1."),
             ]
         _diagnose_weights(head, got, want, wheres, candidates, why, cases, text, single)
-    # every pdf 0
-    got_0, wheres_0, _ = _weights(power_heuristic, args_of, [(p, n, b) for p, n in ZERO_CASES
-                                                             for b in (2.0, 0.5)], head, names)
-    _check_zero_cases(head, got_0, wheres_0)
     # extreme densities
     got_x, wheres_x, _ = _weights(power_heuristic, args_of, EXTREME_CASES, head, names)
     want_x = [np.array([reference_power_heuristic(i, p, n, b) for i in range(len(p))])
@@ -281,5 +277,9 @@ def check_power_heuristic(power_heuristic) -> None:
                 "1e−170² = 0), although the weights themselves are ordinary numbers between 0 "
                 "and 1 — they depend only on the ratios of the n_j p_j.\n"
                 f"  on the input {wh[i]}")
+    # every pdf 0
+    got_0, wheres_0, _ = _weights(power_heuristic, args_of, [(p, n, b) for p, n in ZERO_CASES
+                                                             for b in (2.0, 0.5)], head, names)
+    _check_zero_cases(head, got_0, wheres_0)
     say(f"✓ Exercise 4.2: power_heuristic is correct ({len(cases) + len(got_0) + len(EXTREME_CASES)} "
         "sets of pdfs, β = 2, 3, 1/2, all-zero, huge, tiny and mixed densities included)")
