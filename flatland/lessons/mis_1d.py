@@ -78,9 +78,10 @@ def _weights(fn, args_of, cases, head, names):
                     raise ExerciseError(
                         f"{head}: your function changes its input {name} (from {fmt(before)} to "
                         f"{fmt(given)}): an in-place operation such as pdfs *= counts writes into "
-                        "the caller's array, and the caller uses the same array for every "
-                        "technique i (the lesson's own variance table goes negative).  Compute "
-                        f"a new array instead.\n  on the input {fmt_args(names, (i, *case))}")
+                        "the caller's array, and the caller passes the same array for every "
+                        "technique i: every later weight is computed from densities you changed "
+                        "(lesson 4's exact variances come out wrong, even negative).  Compute a "
+                        f"new array instead.\n  on the input {fmt_args(names, (i, *case))}")
             if single is None and np.asarray(value).dtype in (np.float32, np.float16):
                 single = where
             w.append(as_number(value, head, where))

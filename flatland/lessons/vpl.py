@@ -95,9 +95,8 @@ def check_vpl_contribution(vpl_contribution) -> None:
             "not, corners and grazing angles included)")
         return
     free = np.isinf(clamp)
-    why = ("In the plane a Lambertian BSDF is f = ρ/2 (∫ cos θ dθ = 2, docs/conventions.md) and the "
-           "geometry term has one power of the distance (lesson 1); the connection edge carries "
-           "both surfaces' BSDFs and the geometry term between them, times the VPL's power.")
+    why = ("In the plane a Lambertian BSDF is f = ρ/2 (∫ cos θ dθ = 2) and the geometry term has "
+           "one power of the distance (lesson 1; docs/conventions.md).")
     over = ~free & (got > power * clamp * (1 + 1e-6))
     candidates = [
         (power * c, "no clamping: your contribution exceeds power · clamp where clamp is finite "

@@ -48,12 +48,16 @@ plt = lc.pyplot()
 # %% [markdown]
 # ### Exercise 3.1 — `vpl_contribution(y, n_y, power, albedo_y, x, n_x, albedo_x, clamp)`
 #
-# A VPL at `y` (unit normal `n_y`, power $\beta$ = `power`, Lambertian albedo
-# $\rho_y$) lights the point `x` (normal `n_x`, albedo $\rho_x$) that the camera sees.
-# Return $\beta \cdot \min(c, c_{\max})$ with the connection factor
-# $c = f_y\, G(y \leftrightarrow x)\, f_x$, where $f = \rho/2$ is flatland's Lambertian
-# BSDF and `clamp` $= c_{\max}$ (it may be `inf`).  Visibility is 1, and the VPL was
-# lit from the side that faces `x`.  Lesson 1's `geometry_term` is in the cell above.
+# A VPL at `y` (unit normal `n_y`, power $\beta$ = `power`) on a Lambertian surface of
+# albedo $\rho_y$ lights the point `x` (normal `n_x`, Lambertian, albedo $\rho_x$) that
+# the camera sees.  Return what it adds to the estimate at `x`: its power times the
+# connection factor $c$ of the edge $y \leftrightarrow x$ (the factors of $f_j$ on that
+# edge, above), with $c$ clamped at `clamp` $= c_{\max}$ (which may be `inf`).
+#
+# The conventions (`docs/conventions.md`): flatland's Lambertian BSDF in the plane is
+# $f = \rho/2$; every surface scatters from both sides, and the VPL was lit from the
+# side that faces `x`; visibility is 1.  Lesson 1's `geometry_term` is in the next cell.
+# The lesson passes the same arrays for every pixel: do not change them.
 #
 # *Clamp the connection factor $c$, not $\beta c$*: $c$ is a property of the
 # geometry and the materials (m⁻¹·rad⁻²), while $\beta$ shrinks as more VPLs share the
@@ -70,7 +74,7 @@ def geometry_term(x, nx, y, ny):
 
 # %% tags=["exercise"]
 def vpl_contribution(y, n_y, power, albedo_y, x, n_x, albedo_x, clamp):
-    """power · min(f_y G(y ↔ x) f_x, clamp) with Lambertian f = ρ/2."""
+    """What the VPL at y adds at x: its power times the connection factor, clamped at clamp."""
     c = (albedo_y / 2) * geometry_term(y, n_y, x, n_x) * (albedo_x / 2)
     return power * min(c, clamp)
 
@@ -168,8 +172,8 @@ exact = furnace_value(rho, Le, 3)
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.4), gridspec_kw={"width_ratios": [1, 2.2]})
 lc.draw_scene(axes[0], furnace, ray_length=2.0)
 for y, _, _ in vpls:
-    axes[0].plot(*y, ".", color="darkorange", ms=3)
-axes[0].set_title(f"{n_vpl} VPLs (orange)")
+    axes[0].plot(*y, "o", color="k", ms=2.5, zorder=5)
+axes[0].set_title(f"{n_vpl} VPLs (black dots)")
 for cl in clamps:
     label = "no clamping" if math.isinf(cl) else f"clamp {cl:g}"
     axes[1].plot(images[cl], label=f"{label}: mean {images[cl].mean():.3f}")
@@ -182,11 +186,21 @@ axes[1].legend(fontsize=8)
 lc.show(fig, "furnace_vpl")
 
 # %% [markdown]
-# Unclamped, the estimate is unbiased, but lumpy: the **same** VPLs serve every
-# pixel, so the error is correlated from pixel to pixel — the VPL "splotches" are
-# the same thing as path tracing's noise, variance, only correlated.  Clamped, the
-# lumps are gone and the image is too dark, most of all near the corner, where
-# the VPLs are close to the shaded points.
+# The exact image is flat, $L_e \rho^2 = 0.25$ in every pixel.  Unclamped, the estimate
+# is unbiased, but lumpy: the **same** VPLs serve every pixel, so the error is
+# correlated from pixel to pixel — a VPL that happens to lie close to the corner makes
+# the spike (about 0.42) just beside it, and the corner pixel itself dips (to about
+# 0.15).  Near the corner much of the light comes from the few VPLs close by: usually
+# too few of them (a dip), now and then one very close (a spike).  The VPL "splotches"
+# are the same thing as path tracing's noise, variance, only correlated.
+#
+# Clamping at 0.1 cuts the spike down to a bump (about 0.30) and leaves the dip: its
+# mean happens to come out at 0.250, because the energy it removed was an excess of
+# this VPL set — clamping removed energy, and a right mean is no proof of an unbiased
+# image.  Clamping at 0.03 also cuts the contributions of VPLs at ordinary distances
+# from the corner: the image is too dark over a dozen pixels on either side of it, and
+# the mean (0.237) is 5 % low.  That is the bias, and it lives where VPLs are close to
+# the shaded points.
 
 # %% [markdown]
 # ## 3. Clamping in the Cornell box: the bias as the threshold falls
