@@ -38,6 +38,8 @@ def _vpl(cos="abs", cos_y=True, cos_x=True, rpow=1, f_y=2.0, f_x=2.0, unnormalis
             cy, cx = abs(cy), abs(cx)
         elif cos == "clamped":
             cy, cx = max(cy, 0.0), max(cx, 0.0)
+        elif cos == "clamped_inward":       # as if the normals pointed away from the light
+            cy, cx = max(-cy, 0.0), max(-cx, 0.0)
         elif cos == "signed_y":
             cx = abs(cx)
         G = (cy if cos_y else 1.0) * (cx if cos_x else 1.0) / r ** rpow
@@ -68,6 +70,8 @@ VPL_MISTAKES = [
     ("cosine at the VPL missing", _vpl(cos_y=False), r"cosine at the VPL.*is missing"),
     ("cosine at x missing", _vpl(cos_x=False), r"cosine at x.*is missing"),
     ("cosines clamped at zero", _vpl(cos="clamped"), r"0 wherever a normal points away.*clamp the cosine at both ends at zero"),
+    ("cosines clamped at zero, other orientation", _vpl(cos="clamped_inward"),
+     r"clamp the cosine at both ends at zero"),
     ("signed cosines", _vpl(cos="signed"), r"negative wherever.*signed cosine at both ends"),
     ("signed cosine at the VPL only", _vpl(cos="signed_y"), r"signed cosine at the VPL"),
     ("unnormalised direction", _vpl(unnormalised=True), r"unnormalised direction"),
@@ -118,6 +122,8 @@ BALANCE_MISTAKES = [
     ("mutating pdfs (pdfs *= counts)", _mutating_balance, r"changes its input pdfs"),
     ("float32", _float32_balance, r"float32"),
     ("NaN where every pdf is 0", lambda i, p, n: n[i] * p[i] / (n * p).sum(), r"every pdf is 0"),
+    ("an epsilon against division by 0", lambda i, p, n: n[i] * p[i] / ((n * p).sum() + 1e-12),
+     r"epsilon.*swamps"),
     ("weights that do not sum to 1", _guard(lambda i, p, n: 0.9 * n[i] * p[i] / (n * p).sum() + 0.01),
      r"your weights sum to 0\.94, not 1, for pdfs = \["),
 ]
@@ -159,14 +165,16 @@ POWER_MISTAKES = [
     ("exponent in the numerator only", _guard(lambda i, p, n, b=2.0: (n[i] * p[i]) ** b / ((n * p).sum())),
      r"exponent.*numerator only"),
     ("sample counts ignored", _guard(lambda i, p, n, b=2.0: p[i] ** b / (p ** b).sum()), r"sample counts are ignored"),
+    # the same function as "exponent on the sum", written another way: the same message
+    ("balance weights raised to β", _guard(lambda i, p, n, b=2.0: (n[i] * p[i] / (n * p).sum()) ** b),
+     r"applied to the sum.*raising the balance heuristic's weights to β"),
     ("no normalisation", lambda i, p, n, b=2.0: (n[i] * p[i]) ** b, r"no normalisation"),
     ("overflow: (n p)^β computed as is", _guard(lambda i, p, n, b=2.0: (n[i] * p[i]) ** b / ((n * p) ** b).sum()),
      r"over- or underflows"),
     ("normalised by the smallest positive n p", _guard(_by_smallest), r"smallest"),
     ("mutating pdfs", _guard(_mutating_power), r"changes its input pdfs"),
     ("float32", _guard(_float32_power), r"float32"),
-    ("NaN where every pdf is 0", SOLVED["power_heuristic"].__wrapped__ if hasattr(SOLVED["power_heuristic"], "__wrapped__")
-     else (lambda i, p, n, b=2.0: ((n * p / (n * p).max()) ** b)[i] / ((n * p / (n * p).max()) ** b).sum()),
+    ("NaN where every pdf is 0", lambda i, p, n, b=2.0: (lambda t: t[i] / t.sum())((n * p / (n * p).max()) ** b),
      r"every pdf is 0"),
 ]
 

@@ -205,9 +205,23 @@ def check_balance_heuristic(balance_heuristic) -> None:
             ]
         _diagnose_weights(head, got, want, wheres, candidates, why, cases,
                           lambda c: f"pdfs = {fmt(c[0])}, counts = {fmt(c[1])}", single)
+    # huge, tiny and mixed densities: no power, so nothing should over- or underflow
+    extreme = [(p, n) for p, n, _ in EXTREME_CASES]
+    got_x, wheres_x, _ = _weights(balance_heuristic, args_of, extreme, head, names)
+    for g, wh, (p, n) in zip(got_x, wheres_x, extreme):
+        w = np.array([reference_balance_heuristic(i, p, n) for i in range(len(p))])
+        if not np.allclose(g, w, rtol=1e-9, atol=1e-12):
+            i = first_index(~np.isclose(g, w, rtol=1e-9, atol=1e-12) | ~np.isfinite(g))
+            raise ExerciseError(
+                f"{head}: right for ordinary densities, but {fmt(g[i])} instead of {fmt(w[i])} for "
+                f"pdfs = {fmt(p)}: densities of long paths reach 1e±170, and the weights are "
+                "ordinary numbers between 0 and 1 whatever they are.  An epsilon added against "
+                "division by 0 swamps densities of 1e−170 (where every pdf is 0 the weight is 0 "
+                "by convention: test for it); a product or power of the densities themselves "
+                f"over- or underflows.\n  on the input {wh[i]}")
     _check_zero_cases(head, got_0, wheres_0)
-    say(f"✓ Exercise 4.1: balance_heuristic is correct ({len(cases) + len(ZERO_CASES)} sets of pdfs "
-        "and sample counts, ties and all-zero pdfs included)")
+    say(f"✓ Exercise 4.1: balance_heuristic is correct ({len(cases) + len(extreme) + len(ZERO_CASES)} "
+        "sets of pdfs and sample counts, ties, densities of 1e±170 and all-zero pdfs included)")
 
 
 def check_power_heuristic(power_heuristic) -> None:
@@ -248,7 +262,8 @@ def check_power_heuristic(power_heuristic) -> None:
                 (cand(lambda i, p, n, b: (n[i] * p[i]) ** b), "no normalisation: your weights do not "
                  "sum to 1 over the techniques."),
                 (cand(lambda i, p, n, b: (n[i] * p[i]) ** b / (n * p).sum() ** b), "the exponent is "
-                 "applied to the sum in the denominator, so the weights do not sum to 1."),
+                 "applied to the sum in the denominator (the same as raising the balance "
+                 "heuristic's weights to β), so the weights do not sum to 1."),
                 (cand(lambda i, p, n, b: (n[i] * p[i]) ** b / (n * p).sum()), "the exponent is in the "
                  "numerator only, so the weights do not sum to 1."),
             ]
