@@ -232,3 +232,24 @@ def test_equivalent_forms_pass(fn, right, capsys):
     with np.errstate(all="ignore"):
         getattr(lc, f"check_{fn}")(right)
     assert "✓ Exercise" in capsys.readouterr().out
+
+
+# ------------------------------------------------- no crash inside a check, whatever comes back
+
+ODD_RETURNS = [None, "0.5", float("nan"), float("inf"), -1.0, 0.0, np.array([0.1, 0.2]), (1.0,), 1e300]
+
+
+@pytest.mark.parametrize("fn, n_args", [("vpl_contribution", 8), ("balance_heuristic", 3),
+                                        ("power_heuristic", 4)])
+@pytest.mark.parametrize("value", ODD_RETURNS, ids=[repr(v)[:12] for v in ODD_RETURNS])
+def test_odd_return_values_are_reported_not_crashed_on(fn, n_args, value):
+    with np.errstate(all="ignore"), pytest.raises(ExerciseError, match=r"^Exercise "):
+        getattr(lc, f"check_{fn}")(lambda *args: value)
+
+
+@pytest.mark.parametrize("fn", ["vpl_contribution", "balance_heuristic", "power_heuristic"])
+def test_an_exception_in_the_students_code_is_reported_with_its_input(fn):
+    def boom(*args):
+        raise IndexError("index 3 is out of bounds")
+    with pytest.raises(ExerciseError, match=r"raised IndexError.*\n  on the input "):
+        getattr(lc, f"check_{fn}")(boom)

@@ -198,7 +198,7 @@ lc.show(fig, "furnace_vpl")
 # mean happens to come out at 0.250, because the energy it removed was an excess of
 # this VPL set — clamping removed energy, and a right mean is no proof of an unbiased
 # image.  Clamping at 0.03 also cuts the contributions of VPLs at ordinary distances
-# from the corner: the image is too dark over a dozen pixels on either side of it, and
+# from the corner: the image is too dark over about ten pixels on either side of it, and
 # the mean (0.237) is 5 % low.  That is the bias, and it lives where VPLs are close to
 # the shaded points.
 
