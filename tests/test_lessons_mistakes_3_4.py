@@ -236,7 +236,7 @@ def test_equivalent_forms_pass(fn, right, capsys):
 
 # ------------------------------------------------- no crash inside a check, whatever comes back
 
-ODD_RETURNS = [None, "0.5", float("nan"), float("inf"), -1.0, 0.0, np.array([0.1, 0.2]), (1.0,), 1e300]
+ODD_RETURNS = [np.float32(0.5), None, "0.5", float("nan"), float("inf"), -1.0, 0.0, np.array([0.1, 0.2]), (1.0,), 1e300]
 
 
 @pytest.mark.parametrize("fn, n_args", [("vpl_contribution", 8), ("balance_heuristic", 3),

@@ -102,7 +102,7 @@ def _diagnose_weights(head, got, want, wheres, candidates, why, cases, case_text
     flat_w = np.concatenate(want)
     bad = ~np.isclose(flat_g, flat_w, rtol=1e-9, atol=1e-12)
     wh = [w for ws in wheres for w in ws]
-    i0 = first_index(bad)
+    i0 = first_index(bad) if bad.any() else 0          # float32 values can all round right
     for values, message in candidates:
         if np.allclose(flat_g, np.concatenate(values), rtol=1e-6, atol=1e-12, equal_nan=True):
             raise ExerciseError(f"{head}: {message}\n  {why}\n{first_seen(wh[i0], flat_g[i0], flat_w[i0])}")
@@ -142,7 +142,9 @@ def _check_zero_cases(head, got, wheres) -> None:
 
 def _max_heuristic(tie):
     """The maximum heuristic with its ties split (the check's own), given to the first (argmax)
-    or given to all (n p >= max), as students write it."""
+    or given to all (n p >= max), as students write it.  It is no exercise, only a wrong
+    answer to 4.1; since the checks include a tie (pdfs (0.5, 2), counts (4, 1)), it is
+    recognised whichever way the ties are broken, and named as the maximum heuristic."""
     def w(i, p, n):
         q = n * p
         top = q == q.max()
