@@ -56,18 +56,18 @@ lc.show(fig, "pool")
 # a pinhole.  The end points do not scatter ($x_0$ emits, $x_k$ receives), so
 # `delta[0]` and `delta[k]` are always False, even for a light on a mirror.
 #
-# * $s = 0$ (no light vertex): the camera sub-path must *hit* the light.
-# * $s = k + 1$ ($t = 0$): the light sub-path must *hit* the lens.
-# * otherwise: the connection $x_{s-1} x_s$ must have two non-delta end points.
-#
-# A point light and a pinhole are deltas in *position*, not in direction: they can be
-# connected to (next-event estimation, light tracing), never hit.
+# Technique $s$ takes $x_0 \dots x_{s-1}$ from a light sub-path and the other $t = k+1-s$
+# vertices from a camera sub-path.  With $s = 0$ there is no light vertex: the camera
+# sub-path must end on the light by chance; with $t = 0$ there is no camera vertex: the
+# light sub-path must end on the lens by chance.  A point light has no area and a
+# pinhole no aperture; both emit or receive in every direction.  Decide, for each
+# technique, whether the event it relies on has a nonzero probability.
 
 # %% tags=["exercise"]
 def can_sample(s, delta, point_light, pinhole):
     """Whether technique s can sample a path with these delta flags."""
     # your code here
-    raise NotImplementedError("Exercise 6.1: write can_sample — s = 0 needs an area light, s = k+1 a lens, any other s non-delta x_{s−1} and x_s")
+    raise NotImplementedError("Exercise 6.1: write can_sample — whether technique s can produce a path with these delta flags, this light and this camera")
 
 
 # %%
@@ -112,7 +112,13 @@ for _, pl, ph in configs:
 # `flatland.figures.sds.caustic_pixels` finds them by casting rays: through the pixel,
 # into the water, refracted onto the bottom, and reflected off the water into the
 # empty sky (a reflection that met a wall would add L D D S E paths, which
-# connections do sample).
+# connections do sample).  That mark is a lower bound: in the other lit pixels of the
+# pool, too, nearly all the radiance comes from $s = 0$, that is from paths no
+# connection samples; the second band marks those where $s = 0$ gives at least 90 %.
+# The three renders share one logarithmic axis (a 0 is not drawn), so that you can
+# compare them: with the point light the caustic pixels are exactly 0 and the others
+# hundreds of times darker than with the lamp (the printout says how much); the thin
+# lens brings the caustic back through $t = 0$ alone.
 
 # %%
 lamp = next(sh for sh in pool.shapes if sh.name == "lamp")
@@ -141,21 +147,36 @@ caustic = caustic_pixels(pool)["caustic"]
 cam = pool.camera
 print(f"{caustic.sum()} caustic pixels of {cam.pixels}")
 
-fig, axes = plt.subplots(3, 1, figsize=(9, 6.6), sharex=True)
-for ax, scene in zip(axes, (pool, point, lens)):
-    r = render_techniques(scene, k, spp=256, seed=1)
+renders = {scene.name: render_techniques(scene, k, spp=256, seed=1) for scene in (pool, point, lens)}
+base = renders[pool.name]
+with np.errstate(invalid="ignore", divide="ignore"):
+    share0 = np.where(base.image > 0, base.weighted[0] / base.image, 0.0)
+lit0 = ~caustic & (share0 >= 0.9) & (base.image > 0)   # lit (almost) only by s = 0 in the pool
+print(f"pool, unmarked pixels: {base.weighted[0][~caustic].sum() / base.image[~caustic].sum():.1%} of "
+      f"their radiance from s = 0; {lit0.sum()} of them get ≥ 90 % from s = 0")
+px = np.arange(cam.pixels)
+fig, axes = plt.subplots(3, 1, figsize=(11, 7.2), sharex=True, sharey=True)
+fig.subplots_adjust(right=0.74, hspace=0.3)
+for ax, (name, r) in zip(axes, renders.items()):
+    ax.fill_between(px, 1e-6, 1e3, where=caustic, color="tab:cyan", alpha=0.2, step="mid", lw=0,
+                    label="caustic pixels: L S D S E only")
+    ax.fill_between(px, 1e-6, 1e3, where=lit0, color="tab:olive", alpha=0.15, step="mid", lw=0,
+                    label="other pixels ≥ 90 % from s = 0\nin the pool (the caustic too)")
     for s in r.s:
-        if r.can_sample[s] and r.unweighted[s].any():
-            ax.plot(r.weighted[s], lw=0.9, label=f"s = {s}, t = {r.t[s]} (weighted)")
-    ax.plot(r.image, "k", lw=1.4, label="combined")
-    ax.fill_between(np.arange(cam.pixels), 0, r.image.max() * 1.05, where=caustic, color="tab:cyan",
-                    alpha=0.15, step="mid", label="caustic pixels (L S D S E only)")
-    inside = r.image[caustic]
+        if r.can_sample[s] and r.weighted[s].any():
+            ax.plot(px, r.weighted[s], lw=0.9, label=f"s = {s}, t = {r.t[s]} (weighted)")
+    ax.plot(px, r.image, "k", lw=1.4, label="combined")
+    inside, outside = r.image[caustic], r.image[~caustic]
     by = [int(s) for s in r.s if r.weighted[s][caustic].any()]
-    print(f"{scene.name:24s}: caustic pixels' mean {inside.mean():.4g}, "
-          f"{(inside == 0).mean():.0%} of them exactly 0, techniques contributing there: {by or 'none'}")
-    ax.set_title(scene.name, fontsize=10)
-    ax.legend(fontsize=7, ncol=2, loc="upper right")
+    print(f"{name:24s}: caustic pixels' mean {inside.mean():.4g}, {(inside == 0).mean():.0%} of them "
+          f"exactly 0, techniques contributing there: {by or 'none'}; other pixels' mean "
+          f"{outside.mean():.4g} ({base.image[~caustic].mean() / max(outside.mean(), 1e-300):.3g}× "
+          "darker than the pool's)")
+    ax.set_yscale("log")
+    ax.set_title(name, fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.02))
+axes[0].set_ylim(1e-5, 5)
+axes[1].set_ylabel("radiance, length 4 (log; 0 not drawn)")
 axes[-1].set_xlabel("pixel")
 lc.show(fig, "renders")
 

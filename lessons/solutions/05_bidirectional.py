@@ -25,13 +25,11 @@
 # light's position density), and $p_\leftarrow(x_i)$ for sampling it from $x_{i+1}$ by a
 # walk that started at the camera ($p_\leftarrow(x_k)$: the camera's).  Then
 #
-# $$ p_s(\bar x) = \prod_{i<s} p_\to(x_i) \cdot \prod_{i \ge s} p_\leftarrow(x_i),
-#    \qquad \frac{p_{s+1}}{p_s} = \frac{p_\to(x_s)}{p_\leftarrow(x_s)}: $$
+# $$ p_s(\bar x) = \prod_{i<s} p_\to(x_i) \cdot \prod_{i \ge s} p_\leftarrow(x_i): $$
 #
 # neighbouring techniques differ in one vertex, the one that changes sides.  Every
-# MIS weight follows from the $2(k+1)$ numbers $p_\to, p_\leftarrow$ of the path by
-# running products of these ratios (pbrt's and SmallVCM's bookkeeping;
-# `flatland/kernels/mis.py` does it in logarithms).
+# MIS weight follows from the $2(k+1)$ numbers $p_\to, p_\leftarrow$ of the path
+# (pbrt's and SmallVCM's bookkeeping; `flatland/kernels/mis.py` does it in logarithms).
 
 # %%
 import math
@@ -91,17 +89,22 @@ print(f"combined: mean {r.image.mean():.4f}, relative standard error "
 # technique $s'$ can produce the path at all (lesson 6: a connection at a delta
 # vertex cannot, although its "density" is finite); `counts[s']` is $n_{s'}$, the
 # samples technique $s'$ takes per pixel sample ($P$ for $t \le 1$, which land
-# anywhere in the image, 1 otherwise).  Return
+# anywhere in the image, 1 otherwise).  Return the weight of technique $s$ under
+# lesson 4's heuristics ($\beta = 1$: balance, $\beta = 2$: power), shared among the
+# techniques that can sample the path, each taking its own number of samples.
 #
-# $$ w_s = \frac{(n_s p_s)^\beta}{\sum_{s' \text{ that can sample } \bar x} (n_{s'} p_{s'})^\beta} $$
-#
-# ($\beta = 1$: balance heuristic, $\beta = 2$: power heuristic).  Work with the ratios
-# $p_{s'}/p_s$, walking outward from $s$: every density of technique $s$ is positive
-# (it sampled the path), so the ratios never divide by zero.
+# The densities $p_{s'}$ are products of $k + 1$ factors, and the check gives you
+# paths whose factors are as large as $10^{120}$ or as small as $10^{-120}$ (the same
+# paths rescaled: the weights do not change), where those products over- or underflow
+# a float.  Their ratios to $p_s$ stay finite: find what $p_{s+1}/p_s$ is, and build the
+# ratios one technique at a time, outward from $s$ — every density of technique $s$ is
+# positive (it sampled the path), so nothing divides by zero.  A technique that cannot
+# sample the path may lie between two that can (L D S D E: $s = 2, 3$ connect at the
+# mirror).  Leave the input arrays unchanged.
 
 # %% tags=["exercise"]
 def mis_weight(s, p_fwd, p_rev, can_sample, counts, beta=1.0):
-    """w_s = (n_s p_s)^β / Σ_{s' that can sample} (n_s' p_s')^β from the per-vertex p→, p←."""
+    """The MIS weight of technique s (lesson 4's heuristic, exponent β) for a path it sampled."""
     k = len(p_fwd) - 1
     ratio = np.zeros(k + 2)                 # p_{s'} / p_s
     ratio[s] = 1.0
@@ -182,10 +185,15 @@ axes[1].legend(fontsize=8)
 lc.show(fig, "singularity_cancelled")
 
 # %% [markdown]
-# Where the edge is short, the techniques that sample it by shooting a ray ($s = 1$
-# from $x_1$'s side, $s = 3$ from $x_2$'s), and so importance-sample its $G$, have a
-# much larger density: the weight of $s = 2$ falls like $r$, its own estimate grows
-# like $1/r$, and the weighted contribution stays bounded.
+# Where the edge is short, every other technique samples it by shooting a ray along
+# it, and so importance-samples its $G$: $s = 0$ and $s = 1$ sample $x_1$ from $x_2$
+# (the camera sub-path, $p_\leftarrow(x_1)$), $s = 3$ samples $x_2$ from $x_1$ (the
+# light sub-path, $p_\to(x_2)$); $t = 0$ cannot sample the path (a pinhole).  Their
+# weights hardly change as $r \to 0$: $s = 0$ has the largest, about 0.5 (every wall
+# of the furnace emits, so a camera sub-path that bounces off $x_1$ hits a lamp
+# wherever it goes), then $s = 1$ (about 0.35) and $s = 3$ (about 0.15).
+# The weight of $s = 2$ falls like $r$, its own estimate grows like $1/r$, and the
+# weighted contribution stays bounded.
 #
 # ## 4. Bidirectional path tracing against path tracing
 #
