@@ -32,8 +32,16 @@ _GAPPED = ("cornell_mirror",)
 
 #: Per-vertex scale factors of the rescaled copies of the test paths: p→(x_i) and p←(x_i)
 #: both times c_i leave every ratio p→/p←, and so every weight, unchanged, but put the
-#: path densities p_s themselves (products of k+1 factors) out of the range of a float.
-_SCALES = (1e120, 1e-120)
+#: path densities p_s themselves (products of k+1 factors) out of the range of a float:
+#: all large, all tiny, or mixed (1e200 for the first vertices, 1e-200 for the others,
+#: whose partial products overflow and underflow although the whole is near 1).
+_SCALES = ("1e120", "1e-120", "mixed")
+
+
+def _scale_vector(name, k):
+    if name == "mixed":
+        return np.where(np.arange(k + 1) < (k + 2) // 2, 1e200, 1e-200)
+    return np.full(k + 1, float(name))
 
 
 def _load_check_scene(name):
@@ -117,8 +125,9 @@ def _scaled_cases(cases):
     weights, path densities of 1e±480 that no float holds."""
     out = []
     for case in cases:
-        for c in _SCALES:
-            out.append({**case, "p_fwd": case["p_fwd"] * c, "p_rev": case["p_rev"] * c, "scale": c})
+        for name in _SCALES:
+            c = _scale_vector(name, case["k"])
+            out.append({**case, "p_fwd": case["p_fwd"] * c, "p_rev": case["p_rev"] * c, "scale": name})
     return out
 
 
@@ -230,7 +239,7 @@ def check_mis_weight(mis_weight) -> None:
     flatland's techniques sampled in built-in scenes (diffuse, glossy, water, a
     mirror, point lights, a thin lens, L D S D E paths whose sampleable techniques
     lie on both sides of unsampleable ones), for every technique that can sample each
-    path, and on copies of those paths with every p→(x_i), p←(x_i) scaled by 1e±120
+    path, and on copies of those paths with p→(x_i), p←(x_i) both scaled by 1e±120 or 1e±200
     (the same weights, path densities beyond a float's range); the inputs must be
     left unchanged.  Diagnoses: counts ignored, inverted or in the numerator only,
     can_sample ignored, the walk stopped or a ratio skipped at an unsampleable
@@ -240,7 +249,7 @@ def check_mis_weight(mis_weight) -> None:
     """
     head = "Exercise 5.1 (mis_weight)"
     cases = mis_test_paths()
-    all_cases = [{**c, "scale": 1.0} for c in cases] + _scaled_cases(cases)
+    all_cases = [{**c, "scale": None} for c in cases] + _scaled_cases(cases)
     got, want, wheres, cand_vals, cand_msgs, per_path, scaled = [], [], [], [], None, [], []
     for case in all_cases:
         k = case["k"]
@@ -253,18 +262,19 @@ def check_mis_weight(mis_weight) -> None:
                     continue
                 args = (s, pf.copy(), pr.copy(), can.copy(), n.copy(), beta)
                 where = (f"{case['scene']}, length k = {k}, path sampled by s = {case['s']}"
-                         + (f", every p→, p← times {case['scale']:g}" if case["scale"] != 1 else "")
+                         + (f", p→(x_i), p←(x_i) times {fmt(_scale_vector(case['scale'], k))}"
+                            if case["scale"] else "")
                          + ": " + fmt_args(_NAMES, args))
                 g = as_number(_call_unchanged(mis_weight, args, head, where), head, where)
                 g_path[s] = g
                 got.append(g)
                 want.append(ref[s])
                 wheres.append(where)
-                scaled.append(case["scale"] != 1)
+                scaled.append(case["scale"] is not None)
                 cands = _mis_candidates(s, pf, pr, can, n, beta)
                 cand_vals.append([v for v, _ in cands])
                 cand_msgs = [m for _, m in cands]
-            if case["scale"] == 1:
+            if case["scale"] is None:
                 per_path.append((case, beta, g_path, ref))
     got, want, scaled = np.array(got), np.array(want), np.array(scaled)
     n_paths = len(cases)
@@ -287,8 +297,8 @@ def check_mis_weight(mis_weight) -> None:
     if not bad[plain].any():
         i = first_index(bad)
         raise ExerciseError(
-            f"{head}: right on the sampled paths, wrong once every p→, p← is scaled by "
-            f"{_SCALES[0]:g} or {_SCALES[-1]:g}: the path densities p_{{s'}} themselves (products of "
+            f"{head}: right on the sampled paths, wrong once their p→(x_i), p←(x_i) are both scaled "
+            f"by 1e±120 or 1e±200 (vertex by vertex): the path densities p_{{s'}} themselves (products of "
             f"k+1 such factors) over- or underflow a float (inf/inf, 0/0), but their ratios to p_s "
             f"do not change.  Work with the ratios p_{{s'}}/p_s, built one vertex at a time, never "
             f"with the products.\n{first_seen(wheres[i], got[i], want[i])}")

@@ -42,9 +42,13 @@ def check_can_sample(can_sample) -> None:
 
     ``delta[i]`` (numpy bool array, i = 0 … k) flags delta vertices (mirror, glass);
     ``point_light``: x_0 is a point light; ``pinhole``: x_k is a pinhole.  Checked
-    exhaustively for k = 1 … 5.  Diagnoses: off-by-one connection edges, one end
-    only, any delta on the path taken as fatal, the point light or pinhole rules
-    missing, swapped or over-applied (s = 1 with a point light, t = 1 with a pinhole).
+    exhaustively for k = 1 … 5; ``delta`` must be left unchanged.  A wrong answer is
+    taken apart into its rules for s = 0, for t = 0 and for the connections, each
+    compared with the classic mistakes: off-by-one connection edges, one end only, any
+    delta on the path taken as fatal (for the connections, or for every technique), the
+    point light or pinhole rules missing, swapped, inverted or over-applied (s = 1 with
+    a point light, t = 1 with a pinhole, every connection); an index past delta[k] is
+    explained.
     """
     head = "Exercise 6.1 (can_sample)"
     rows = []

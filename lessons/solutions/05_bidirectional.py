@@ -94,9 +94,9 @@ print(f"combined: mean {r.image.mean():.4f}, relative standard error "
 # techniques that can sample the path, each taking its own number of samples.
 #
 # The densities $p_{s'}$ are products of $k + 1$ factors, and the check gives you
-# paths whose factors are as large as $10^{120}$ or as small as $10^{-120}$ (the same
-# paths rescaled: the weights do not change), where those products over- or underflow
-# a float.  Their ratios to $p_s$ stay finite: find what $p_{s+1}/p_s$ is, and build the
+# paths whose factors are as large as $10^{200}$ or as small as $10^{-200}$ (the same
+# paths rescaled vertex by vertex: the weights do not change), where those products
+# over- or underflow a float.  Their ratios to $p_s$ stay finite: find what $p_{s+1}/p_s$ is, and build the
 # ratios one technique at a time, outward from $s$ — every density of technique $s$ is
 # positive (it sampled the path), so nothing divides by zero.  A technique that cannot
 # sample the path may lie between two that can (L D S D E: $s = 2, 3$ connect at the
