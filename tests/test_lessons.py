@@ -107,8 +107,8 @@ def test_unsolved_lesson_1_fails_saying_what_to_write(runs):
     code, stdout, stderr, fig = runs[("lesson", NAMES[0])]
     assert code == 1
     assert stderr.strip().splitlines()[-1] == (
-        "NotImplementedError: Exercise 1.1: write geometry_term — G = V |cos θ_x| |cos θ_y| / "
-        "‖x − y‖ (one power of distance in 2D)")
+        "NotImplementedError: Exercise 1.1: write geometry_term — the geometry term G(x ↔ y) of "
+        "two points of flatland's segments, visibility 1")
     assert "numba" not in stderr.lower(), stderr
     assert "✓" not in stdout and not list(fig.glob("*.png"))
 

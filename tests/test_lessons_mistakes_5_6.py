@@ -111,7 +111,8 @@ def mis_t_for_s(s, pf, pr, can, n, beta=1.0):           # the weight of techniqu
 def mis_logs(s, pf, pr, can, n, beta=1.0):
     """Equivalent: log-densities, normalised by the largest (what kernels/mis.py does)."""
     k = len(pf) - 1
-    lf, lr = np.log(pf), np.log(pr)
+    with np.errstate(divide="ignore"):   # a zero density is log 0 = −inf, as in the kernels
+        lf, lr = np.log(pf), np.log(pr)
     lp = np.array([lf[:q].sum() + lr[q:].sum() for q in range(k + 2)]) + np.log(n)
     lp = np.where(can, beta * lp, -np.inf)
     return float(np.exp(lp[s] - lp.max()) / np.exp(lp - lp.max()).sum())

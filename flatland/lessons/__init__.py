@@ -13,9 +13,9 @@ raises :class:`ExerciseError` (an ``AssertionError``) whose message names the mi
 and shows the input where it showed::
 
     Exercise 1.1 (geometry_term): one power of distance too many: 1/r² instead of 1/r.
-      In the plane G = V |cos θ_x| |cos θ_y| / ‖x − y‖ …
-      yours / right = 1/‖x − y‖ on every input.
-      First seen at x = (0.29, −1.1), n_x = …: yours 0.0866, right 0.151.
+      In the plane, the angle a short piece of segment subtends falls off like an arc's …
+      yours / right = ‖x − y‖⁻¹ on every input.
+      First seen at x = (-1.46, -0.363), n_x = …: yours 0.193, right 0.435.
 
 How a mistake is diagnosed
 --------------------------
