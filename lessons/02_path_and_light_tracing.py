@@ -248,9 +248,12 @@ lc.show(fig, "walls_techniques")
 
 # %% [markdown]
 # All of them converge to the same image — each technique is an unbiased estimator
-# of its own — but with very different noise: $s = 0$ waits to hit the lamp by chance,
-# $s = 1$ aims at it, and light tracing shines on the floor from the lamp's side.
-# Which is best depends on the pixel, which is what lessons 4 and 5 exploit.
+# of its own — but with very different noise: $s = 0$ waits to hit the lamp by chance;
+# at $k = 2$, $s = 1$ (next event) aims at the lamp from the wall the camera sees, and
+# light tracing ($t = 1$) shines from the lamp onto that wall and connects to the camera
+# (at $k = 1$ the path has no wall vertex: $s = 1$ *is* light tracing).  Compare their
+# error bars pixel by pixel: here next event wins almost everywhere, and where a
+# technique loses it can lose by a lot — which is what lessons 4 and 5 exploit.
 #
 # ## Summary
 #

@@ -164,8 +164,8 @@ lc.show(fig, "contributions")
 # The multi-sample estimator with your weights, $n_a = n_b = 1$, run many times: its
 # spread should be `mis1d.exact_variance` (computed by quadrature).  The
 # per-estimate variances of the single techniques and of the one-sample (mixture)
-# estimator are there for comparison — note the multi-sample estimators use two
-# samples.
+# estimator are there for comparison — note the multi-sample estimators use
+# $n_a + n_b$ samples (two for $n = (1, 1)$, five for $(4, 1)$ and $(1, 4)$).
 
 # %%
 def mis_estimates(heuristic, counts, n_estimates, rng, **kw):
@@ -214,9 +214,11 @@ for label, h, counts, kw, ref in (
 print(f"Veach's bound for n = (1, 4): Var(balance) ≤ Var(any weights) + (1 − 1/5) I² = … + {0.8 * I * I:.3f}")
 
 # %% [markdown]
-# Every estimator is unbiased (its mean is $I$), but the single techniques' variances
-# are three orders of magnitude larger: their outliers (so rare that 20 000 runs
-# underestimate them — the variance lives in the tail).  One sample from each,
+# Every estimator is unbiased (its expected value is $I$), but the single techniques'
+# variances are three orders of magnitude larger: their outliers are so rare that 20 000
+# runs mostly miss them, so those runs' mean falls short of $I$ (by several per cent
+# here) and their variance falls short of the exact one — the mean and the variance
+# both live in the tail, and a sample without its outliers underestimates both.  One sample from each,
 # combined by the balance heuristic, beats the one-sample mixture even per sample
 # (`mis1d` proves $\mathrm{Var}(\text{balance}) \le \mathrm{Var}(\text{one-sample})/2$);
 # the power heuristic is a little better still here, as Veach predicts when each
