@@ -105,6 +105,8 @@ def _guard(f):
 
 BALANCE_MISTAKES = [
     ("sample counts ignored", _guard(lambda i, p, n: p[i] / p.sum()), r"sample counts are ignored"),
+    ("counts divided instead of multiplied", _guard(lambda i, p, n: p[i] / n[i] / (p / n).sum()),
+     r"you divide by the sample counts"),
     ("counts in the numerator only", _guard(lambda i, p, n: n[i] * p[i] / p.sum()),
      r"counts appear in the numerator only"),
     ("counts in the denominator only", _guard(lambda i, p, n: p[i] / (n * p).sum()),
@@ -156,6 +158,10 @@ POWER_MISTAKES = [
     ("β ignored (balance)", _guard(lambda i, p, n, b=2.0: n[i] * p[i] / (n * p).sum()), r"β is ignored"),
     ("β fixed at 2", _guard(lambda i, p, n, b=2.0: (n[i] * p[i]) ** 2 / ((n * p) ** 2).sum()),
      r"right for β = 2 only"),
+    ("β rounded to a whole number",
+     _guard(lambda i, p, n, b=2.0: (n[i] * p[i] / (n * p).max()) ** int(b)
+            / ((n * p / (n * p).max()) ** int(b)).sum()),
+     r"β is rounded to a whole number"),
     ("exponent on p alone", _guard(lambda i, p, n, b=2.0: n[i] * p[i] ** b / (n * p ** b).sum()),
      r"exponent is applied to p alone"),
     ("exponent on n alone", _guard(lambda i, p, n, b=2.0: n[i] ** b * p[i] / (n ** b * p).sum()),

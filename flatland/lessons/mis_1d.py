@@ -183,6 +183,8 @@ def check_balance_heuristic(balance_heuristic) -> None:
                  "takes n_j samples, and each of them could have drawn x."),
                 (cand(lambda i, p, n: n[i] * p[i] / p.sum()), "the sample counts appear in the numerator "
                  "only (so the weights do not sum to 1)."),
+                (cand(lambda i, p, n: p[i] / n[i] / (p / n).sum()), "you divide by the sample counts: "
+                 "a technique that takes more samples is more likely to have drawn x, not less."),
                 (cand(lambda i, p, n: p[i] / (n * p).sum()), "the sample counts appear in the denominator "
                  "only (so the weights do not sum to 1)."),
                 (cand(lambda i, p, n: n[i] ** 2 * p[i] / (n ** 2 * p).sum()), "the sample counts are "
@@ -256,6 +258,9 @@ def check_power_heuristic(power_heuristic) -> None:
                  "balance heuristic (β = 1)."),
                 (cand(lambda i, p, n, b: (n[i] * p[i]) ** 2 / ((n * p) ** 2).sum()), "right for β = 2 "
                  "only: use the argument beta (checked at β = 2, 3 and 1/2)."),
+                (cand(lambda i, p, n, b: (n[i] * p[i]) ** int(b) / ((n * p) ** int(b)).sum()),
+                 "β is rounded to a whole number: the exponent may be any positive number "
+                 "(checked at β = 1/2 too)."),
                 (cand(lambda i, p, n, b: n[i] * p[i] ** b / (n * p ** b).sum()), "the exponent is "
                  "applied to p alone, not to the sample count with it."),
                 (cand(lambda i, p, n, b: n[i] ** b * p[i] / (n ** b * p).sum()), "the exponent is "
