@@ -110,7 +110,7 @@ def _diagnose_weights(head, got, want, wheres, candidates, why, cases, case_text
         where = single if single is not None else wh[i0]
         raise ExerciseError(f"{head}: {FLOAT32}\n  on the input {where}"
                             + ("" if single is not None else
-                               f": yours {flat_g[i0]!r}, right {flat_w[i0]!r}."))
+                               f": yours {float(flat_g[i0])!r}, right {float(flat_w[i0])!r}."))
     nonfinite = ~np.isfinite(flat_g)
     if nonfinite.any():
         i = first_index(nonfinite)
