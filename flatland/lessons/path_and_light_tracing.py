@@ -12,9 +12,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from .diagnosis import (ExerciseError, RTOL, as_number, call_exercise, diagnose_scalar,
-                        first_index, first_seen, fmt, fmt_args, mistake_key, say, seeded_rng, unit_vectors)
-from .path_integral import call_unchanged, check_boundary_cases, reject_low_precision, single_precision
+from .diagnosis import (ExerciseError, RTOL, as_number, diagnose_scalar, first_index, fmt,
+                        fmt_args, mistake_key, say, seeded_rng, unit_vectors)
+from .path_integral import (accept_or_reject_precision, call_unchanged, reject_low_precision,
+                            single_precision)
 
 
 def reference_next_event_point_light(x, n_x, f_x, light_pos, intensity) -> float:
@@ -56,14 +57,11 @@ def check_next_event_point_light(next_event_point_light) -> None:
     f, I, c, r = (np.array([row[i] for row in rows]) for i in (2, 4, 5, 6))
     want = f * I * np.abs(c) / r
     cases = _next_event_boundary_cases()
-    if np.allclose(got, want, rtol=RTOL, atol=0) and not any(map(single_precision, raw)):
-        check_boundary_cases(head, next_event_point_light, cases, names, reference_next_event_point_light)
-        say(f"✓ Exercise 2.1: next_event_point_light is correct ({len(rows)} random inputs, "
-            f"{len(cases)} boundary cases)")
+    if accept_or_reject_precision(head, next_event_point_light, got, want, wheres, raw, cases, names,
+                                  reference_next_event_point_light,
+                                  f"✓ Exercise 2.1: next_event_point_light is correct ({len(rows)} "
+                                  f"random inputs, {len(cases)} boundary cases)"):
         return
-    reject_low_precision(head, got, want, wheres, raw)
-    if np.allclose(got, want, rtol=1e-3, atol=0):       # nearly right: the boundaries say why
-        check_boundary_cases(head, next_event_point_light, cases, names, reference_next_event_point_light)
     why = ("A point light of intensity I (W·rad⁻¹) sends its power 2πI out over circles around it; "
            "the irradiance is the power crossing a short piece of x's segment per unit length, and the "
            "radiance x reflects toward the camera is f_s times the irradiance.")

@@ -10,11 +10,18 @@ import math
 
 import numpy as np
 
+from ..kernels import measure
 from .diagnosis import (RTOL, ExerciseError, as_number, call_exercise, diagnose_scalar, first_index,
                         first_seen, fmt, fmt_args, mistake_key, say, seeded_rng, unit_vectors)
 
 
 # ------------------------------------------------ helpers of lessons 1 and 2 (not shared)
+
+# the formulas the exercises ask for are the kernels' own (one place for each), run as
+# plain Python so that they take numpy arrays too
+measure_geometry_term = measure.geometry_term.py_func
+measure_angle_to_area = measure.angle_to_area.py_func
+
 
 def call_unchanged(fn, args, names, head, where):
     """fn(*args) on copies of the array arguments; an ExerciseError if it changed one.
@@ -85,17 +92,33 @@ def check_boundary_cases(head, fn, cases, names, reference, atol=1e-300):
             raise ExerciseError(f"{head}: wrong at {what}\n{first_seen(where, got, want)}")
 
 
+def accept_or_reject_precision(head, fn, got, want, wheres, raw, cases, names, reference,
+                               done) -> bool:
+    """The first steps of a scalar check: True, after the boundary cases pass and ``done``
+    (the ✓ line) is said, when every answer is right in float64; otherwise a float32
+    answer is rejected, and an answer right to 1e-3 meets the boundary cases, which say
+    where it goes wrong.  False: the caller diagnoses the mistake."""
+    if np.allclose(got, want, rtol=RTOL, atol=0) and not any(map(single_precision, raw)):
+        check_boundary_cases(head, fn, cases, names, reference)
+        say(done)
+        return True
+    reject_low_precision(head, got, want, wheres, raw)
+    if np.allclose(got, want, rtol=1e-3, atol=0):       # nearly right: the boundaries say why
+        check_boundary_cases(head, fn, cases, names, reference)
+    return False
+
+
 def reference_geometry_term(x, nx, y, ny) -> float:
-    """G(x ↔ y) = |cos θ_x| |cos θ_y| / ‖x − y‖ (visibility 1): one power of distance in 2D."""
+    """G(x ↔ y) of two points and their normals (visibility 1): the kernels' geometry term."""
     d = np.asarray(y, float) - np.asarray(x, float)
     r = math.hypot(d[0], d[1])
     w = d / r
-    return abs(float(np.dot(nx, w))) * abs(float(np.dot(ny, w))) / r
+    return float(measure_geometry_term(abs(float(np.dot(nx, w))), abs(float(np.dot(ny, w))), r))
 
 
 def reference_angle_to_area(pdf_angle, cos_y, dist) -> float:
-    """p_A(y) = p_σ(ω) |cos θ_y| / ‖x − y‖ (docs/conventions.md)."""
-    return pdf_angle * abs(cos_y) / dist
+    """p_A(y) from p_σ(ω): the kernels' change of measure (docs/conventions.md)."""
+    return float(measure_angle_to_area(pdf_angle, abs(cos_y), dist))
 
 
 def _geometry_inputs(n=160):
@@ -150,18 +173,15 @@ def check_geometry_term(geometry_term) -> None:
         out = call_unchanged(geometry_term, (x, nx, y, ny), names, head, where)
         got.append(as_number(out, head, where))
         raw.append(out)
-        want.append(abs(cx) * abs(cy) / r)
+        want.append(measure_geometry_term(abs(cx), abs(cy), r))
         wheres.append(where)
     got, want = np.array(got), np.array(want)
-    if np.allclose(got, want, rtol=RTOL, atol=0) and not any(map(single_precision, raw)):
-        cases = _geometry_boundary_cases()
-        check_boundary_cases(head, geometry_term, cases, names, reference_geometry_term)
-        say(f"✓ Exercise 1.1: geometry_term is correct ({len(rows)} random pairs of points, "
-            f"{len(cases)} boundary cases)")
+    cases = _geometry_boundary_cases()
+    if accept_or_reject_precision(head, geometry_term, got, want, wheres, raw, cases, names,
+                                  reference_geometry_term,
+                                  f"✓ Exercise 1.1: geometry_term is correct ({len(rows)} random "
+                                  f"pairs of points, {len(cases)} boundary cases)"):
         return
-    reject_low_precision(head, got, want, wheres, raw)
-    if np.allclose(got, want, rtol=1e-3, atol=0):       # nearly right: the boundaries say why
-        check_boundary_cases(head, geometry_term, _geometry_boundary_cases(), names, reference_geometry_term)
     cx = np.array([row[4] for row in rows])
     cy = np.array([row[5] for row in rows])
     r = np.array([row[6] for row in rows])
@@ -233,15 +253,13 @@ def check_angle_to_area(angle_to_area) -> None:
         raw.append(out)
         wheres.append(where)
     got = np.array(got)
-    want = pdf * np.abs(cos) / dist
+    want = measure_angle_to_area(pdf, np.abs(cos), dist)
     cases = _angle_to_area_boundary_cases()
-    if np.allclose(got, want, rtol=RTOL, atol=0) and not any(map(single_precision, raw)):
-        check_boundary_cases(head, angle_to_area, cases, names, reference_angle_to_area)
-        say(f"✓ Exercise 1.2: angle_to_area is correct ({n} random inputs, {len(cases)} boundary cases)")
+    if accept_or_reject_precision(head, angle_to_area, got, want, wheres, raw, cases, names,
+                                  reference_angle_to_area,
+                                  f"✓ Exercise 1.2: angle_to_area is correct ({n} random inputs, "
+                                  f"{len(cases)} boundary cases)"):
         return
-    reject_low_precision(head, got, want, wheres, raw)
-    if np.allclose(got, want, rtol=1e-3, atol=0):       # nearly right: the boundaries say why
-        check_boundary_cases(head, angle_to_area, cases, names, reference_angle_to_area)
     why = ("The same sample, seen as a direction at x or as a point at y, has the same probability: "
            "p_A dℓ = p_σ dθ.  How long is the piece dℓ of y's segment that the directions dθ reach "
            "(section 1)?")
