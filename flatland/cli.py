@@ -12,7 +12,6 @@ line naming the place and the problem, and exit status 2.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 
 from .errors import SceneError

@@ -10,6 +10,8 @@ figure, printed in it).
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -70,8 +72,6 @@ def technique_figure(result) -> Image.Image:
 def _write_atomically(path: Path, write) -> Path:
     """Run ``write(file)`` on a temporary file beside ``path``, then rename it to ``path``:
     a failure or an interruption never leaves a half-written output behind."""
-    import os
-    import tempfile
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:

@@ -286,7 +286,6 @@ def check_mis_weight(mis_weight) -> None:
     with np.errstate(all="ignore"):
         bad = ~np.isclose(got, want, rtol=1e-9, atol=1e-12)
     plain = ~scaled
-    i0 = first_index(bad)
     cv = np.array(cand_vals, dtype=float)
     with np.errstate(all="ignore"):
         for j, message in enumerate(cand_msgs):
