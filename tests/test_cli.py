@@ -173,6 +173,9 @@ def test_same_settings_same_png_bytes_and_no_partial_files(tmp_path):
                 "--quiet")
         assert r.returncode == 0, r.stderr
     assert a.read_bytes() == b.read_bytes()
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (a.stat().st_mode & 0o777) == 0o666 & ~umask   # as a plain open() would make it
     r = run("bpt", "cornell", "--max-length", "3", "--spp", "4", "--pixels", "32", "--out",
             str(tmp_path / "c.png"), "--quiet")
     assert r.returncode == 0, r.stderr
