@@ -1,17 +1,44 @@
-"""Counter-based random streams: one independent stream per (seed, task, sample).
+"""Random streams: where the kernels' uniform numbers come from.
 
-Every Monte Carlo sample owns its stream, seeded from the render seed and the
-sample's coordinates (pixel, sample index, ...), never from a shared generator.
-This is what makes an image a function of (scene, settings, seed) alone, bit for
-bit, whatever the number of threads.
+Every sampling routine (light, camera, BSDF, and through them the sub-path walks
+of ``subpath.py``) takes a ``state`` and draws from it with :func:`uniform`.  Two
+kinds of stream stand behind that one call, told apart by the state's *type*:
 
-The generator is SplitMix64 (Steele, Lea & Flood 2014): a 64-bit Weyl sequence
-passed through a bijective mixing function.  It passes BigCrush, and its state is
-one ``uint64`` kept in a length-1 array so kernels can advance it in place.
+* **SplitMix64** (Steele, Lea & Flood 2014), a ``uint64`` array of length 1: a
+  counter-based stream, one per (seed, task, sample).  Every Monte Carlo sample
+  owns its stream, seeded from the render seed and the sample's coordinates (pixel,
+  sample index, ...), never from a shared generator, which makes an image a function
+  of (scene, settings, seed) alone, bit for bit, whatever the number of threads.
+  SplitMix64 is a 64-bit Weyl sequence passed through a bijective mixing function;
+  it passes BigCrush.
+* **a primary-sample vector**, a ``float64`` array ``[cursor, u_0, u_1, …]``: the
+  walk reads u_0, u_1, … in order, so the same vector replays the same sub-path,
+  and a changed vector (a mutation of primary-sample-space Metropolis, ``mlt.py``)
+  gives the sub-path those numbers make.  The cursor ``state[0]`` counts the numbers
+  read; :func:`rewind` sets it back to 0.  Reading past the end returns 0.5 and
+  leaves the cursor beyond the end, which :func:`exhausted` reports: the caller must
+  then discard the sample (the MLT kernel counts it as lost; the vectors are sized so
+  that this takes many rejections in a glossy lobe's sampler in a row).
+
+The dispatch is at compile time: :func:`uniform` is a ``numba.extending.overload``
+on the state's type, so numba compiles each walk once per stream type and the
+SplitMix64 path has no branch on the kind of stream — its code, speed and results
+are those of a plain SplitMix64 call.  A new kind of stream (a low-discrepancy
+sequence, say) is a new array type (dtype, ndim) with its own case in the overload
+and its own seeding function; nothing in the walks changes.
+
+A light sub-path and a camera sub-path draw from two *separate* streams (two
+vectors, or two rows of one ``[rows, 1 + n]`` array): technique (s, t) reads the
+first numbers of each, so a mutation of the light sub-vector leaves the camera
+sub-path alone, and a technique with a short light sub-path reads only a prefix
+of its vector.  (The BPT driver passes one SplitMix64 state to both walks in turn,
+as it always did.)
 """
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -33,7 +60,7 @@ def mix64(z):
 
 @numba.njit(cache=True)
 def seed_stream(state, seed, a, b):
-    """Start the stream for coordinates (a, b) of the render with this seed."""
+    """Start the SplitMix64 stream for coordinates (a, b) of the render with this seed."""
     h = mix64(np.uint64(seed) + _GOLDEN)
     h = mix64(h ^ (np.uint64(a) + _GOLDEN))
     h = mix64(h ^ (np.uint64(b) + _GOLDEN))
@@ -41,7 +68,64 @@ def seed_stream(state, seed, a, b):
 
 
 @numba.njit(cache=True)
-def uniform(state):
-    """Next uniform number in [0, 1), 53 random bits."""
+def splitmix_uniform(state):
+    """Next uniform number in [0, 1) of a SplitMix64 state, 53 random bits."""
     state[0] = state[0] + _GOLDEN
     return float(mix64(state[0]) >> _S11) * _INV53
+
+
+@numba.njit(cache=True)
+def primary_uniform(ps):
+    """Next number of a primary-sample vector ``[cursor, u_0, …]`` (0.5 past its end)."""
+    i = int(ps[0])
+    ps[0] = i + 1
+    if i + 1 < ps.shape[0]:
+        return ps[i + 1]
+    return 0.5
+
+
+def uniform(state):
+    """Next uniform number in [0, 1) from a stream (see the module docstring).
+
+    In Python this dispatches on the array's dtype; in numba, at compile time.
+    """
+    if state.dtype == np.uint64:
+        return splitmix_uniform(state)
+    return primary_uniform(state)
+
+
+def _stream_kind(state):
+    if isinstance(state, types.Array) and state.ndim == 1:
+        if state.dtype == types.uint64:
+            return "splitmix"
+        if state.dtype == types.float64:
+            return "primary"
+    return None
+
+
+@overload(uniform, jit_options={"cache": True})
+def _uniform_overload(state):
+    kind = _stream_kind(state)
+    if kind == "splitmix":
+        return lambda state: splitmix_uniform(state)
+    if kind == "primary":
+        return lambda state: primary_uniform(state)
+    return None
+
+
+@numba.njit(cache=True)
+def rewind(ps):
+    """Start reading a primary-sample vector from u_0 again."""
+    ps[0] = 0.0
+
+
+@numba.njit(cache=True)
+def exhausted(ps):
+    """Whether a walk read past the end of the primary-sample vector ps."""
+    return ps[0] > ps.shape[0] - 1
+
+
+def primary_samples(u) -> np.ndarray:
+    """A primary-sample stream holding the numbers u (rewound)."""
+    u = np.asarray(u, dtype=np.float64).ravel()
+    return np.concatenate([[0.0], u])
