@@ -110,3 +110,42 @@ def test_one_definition_of_each_rule():
                 line = text.count("\n", 0, m.start()) + 1
                 found.append(f"{path.relative_to(ROOT)}:{line}: {what}")
     assert not found, "copies of a technique rule outside the technique model:\n" + "\n".join(found)
+
+
+def test_merging_techniques_in_the_model():
+    from flatland.technique import all_techniques, merge_scene_obstacles, merging_techniques
+    merges = merging_techniques(4)
+    assert [t.vertex for t in merges] == [1, 2, 3]
+    assert [t.label for t in merges] == ["merge at x₁", "merge at x₂", "merge at x₃"]
+    assert all(t.name == "merging" and t.is_merge and not t.splats for t in merges)
+    # merging at x_i: light vertices y_0 … y_i, camera vertices z_0 … z_{k−i}
+    assert [(t.light_vertices, t.t) for t in merges] == [(2, 4), (3, 3), (4, 2)]
+    assert len(all_techniques(4)) == 4 + 2 + 4 - 1
+    assert merging_techniques(1) == ()
+    with pytest.raises(ValueError):
+        Technique.merge(3, 0)
+    with pytest.raises(ValueError):
+        Technique.merge(3, 3)
+    with pytest.raises(AttributeError):
+        Technique(3, 1).vertex
+    # N_L samples per pixel sample: the camera sub-path meets every light sub-path
+    assert Technique.merge(3, 1).sample_count(64) == 64
+    assert Technique.merge(3, 1).sample_count(64, n_light_paths=10) == 10
+    # a specular merge vertex is the only obstacle; a point light and a pinhole are none
+    delta = np.array([0, 0, 1, 0, 0], bool)
+    able = [t.can_sample(delta, point_light=True, pinhole=True) for t in merges]
+    assert able == [True, False, True]
+    assert Technique.merge(4, 2).obstacle(delta, True, True) == rules.DELTA_AT_MERGE_VERTEX
+    assert Technique.merge(4, 2).why_not(delta, True, True) == "x₂ is specular: no merging there"
+    for k in (2, 3, 5):
+        for bits in range(2 ** (k + 1)):
+            d = np.array([(bits >> i) & 1 for i in range(k + 1)], dtype=np.int64)
+            for i in range(1, k):
+                assert rules.merge_obstacle(d, k, i) == Technique.merge(k, i).obstacle(d.astype(bool), 0, 0)
+    assert merge_scene_obstacles(load_scene("pool"), 4).tolist() == [rules.CAN_SAMPLE] * 3
+    mirrors = Scene(camera=Camera(position=(0, -0.5), look_at=(0, 1), fov=60, pixels=4),
+                    materials={"m": Material("m", type="mirror")},
+                    shapes=[Shape(points=[[-1, -1], [1, -1], [1, 1], [-1, 1]], materials="m", closed=True)],
+                    lights=[PointLight((0.2, 0.3), 1.0)])
+    assert merge_scene_obstacles(mirrors, 3).tolist() == [rules.DELTA_AT_MERGE_VERTEX] * 2
+    assert "merge" in Technique.merge(3, 1).reason(rules.DELTA_AT_MERGE_VERTEX, scene=True)

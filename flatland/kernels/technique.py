@@ -27,12 +27,23 @@ x_0 and x_k do not scatter (x_0 emits, x_k receives), so their scattering is no
 obstacle, whatever material the light sits on: an emitting mirror is an area light
 like any other.  A delta vertex elsewhere on the path is no obstacle either (see
 kernels/mis.py).
+
+**Vertex merging** (kind ``MERGE``, docs/vertex_merging.md).  Merging at x_i
+(1 ≤ i ≤ k − 1) takes x_0 … x_i from a light sub-path and x_i … x_k from a camera
+sub-path, and accepts a light vertex y_i that falls within the radius r of the
+camera's x_i along its surface.  Its estimate lands in the camera sub-path's own
+pixel; it compares each camera sub-path with all N_L light sub-paths of an
+iteration, so it spends N_L samples per pixel sample (:func:`merge_sample_count`).
+It needs x_i to scatter smoothly: a mirror's or a dielectric's single direction
+has no density to blur over (:func:`merge_obstacle`).  No other vertex matters:
+a point light and a pinhole are no obstacle (both sub-paths are random walks).
 """
 
 import numba
 
-# technique kinds (vertex merging will be the next one)
+# technique kinds
 CONNECTION = 0
+MERGE = 1
 
 # why a technique cannot sample a path; CAN_SAMPLE if it can
 CAN_SAMPLE = 0
@@ -41,6 +52,7 @@ PINHOLE_CANNOT_BE_HIT = 2       # t = 0 and the camera is a pinhole
 DELTA_AT_LIGHT_END = 3          # x_{s−1} scatters by a Dirac delta
 DELTA_AT_CAMERA_END = 4         # x_s scatters by a Dirac delta
 NOT_ENABLED = 5                 # the render does not run this technique
+DELTA_AT_MERGE_VERTEX = 6       # merging at x_i, and x_i scatters by a Dirac delta
 
 
 @numba.njit(cache=True)
@@ -79,3 +91,22 @@ def path_obstacle(delta, k, s, x0_point, xk_pinhole):
     if s == k + 1:
         return PINHOLE_CANNOT_BE_HIT if xk_pinhole else CAN_SAMPLE
     return connection_obstacle(s >= 2 and delta[s - 1] != 0, s <= k - 1 and delta[s] != 0)
+
+
+@numba.njit(cache=True)
+def merge_sample_count(n_light_paths):
+    """n_M: samples that a merging technique spends per pixel sample: its camera
+    sub-path is merged with every one of the N_L light sub-paths of its iteration."""
+    return n_light_paths
+
+
+@numba.njit(cache=True)
+def merge_obstacle(delta, k, i):
+    """Why merging at x_i cannot sample the length-k path (CAN_SAMPLE if it can).
+
+    ``delta[i]`` flags that x_i scatters by a Dirac delta; merging needs
+    1 ≤ i ≤ k − 1 (x_0 and x_k do not scatter) and a smooth BSDF at x_i.
+    """
+    if delta[i] != 0:
+        return DELTA_AT_MERGE_VERTEX
+    return CAN_SAMPLE
