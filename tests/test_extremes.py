@@ -15,11 +15,11 @@
 * A segment light shrinking at constant power (lengths 1e-1 … 1e-8), and a polygonal
   light shrinking toward the point light it becomes (radius 1e-8).
 * Paths of length 32 in the furnace: Le ρ^31.
-Every heuristic at every extreme.  Tolerances are 4 standard errors, with two
-documented additions, each a measured or computed quantity rather than a fudge factor:
-``FP_FLOOR`` (the resolution of the renderer's standard error itself, for estimates
-that are deterministic to ~1e-10) and, where a technique's share of a pixel rests on
-events of probability ~1e-9 per sample, that share as measured in the run
+Every heuristic at every extreme.  Tolerances are 4 standard errors (the renderer's
+keep σ to the precision of the samples, kernels/moments.py, also for estimates that are
+deterministic to ~1e-10), with one documented addition, a measured or computed quantity
+rather than a fudge factor: where a technique's share of a pixel rests on events of
+probability ~1e-9 per sample, that share as measured in the run
 (``assert_matches_but_rare``) or, for the uniform heuristic, as computed exactly.
 """
 
@@ -46,11 +46,6 @@ from flatland.testing import chi2_sf, z_score
 HEURISTIC_NAMES = list(HEURISTICS)          # balance, power, max, uniform, none
 Z_MAX = 4.0
 P_MIN = 1e-4
-# The renderer's standard errors are sqrt((Σx²/n − mean²)/n): in float64 the bracket is
-# resolved only to ~2⁻⁵² mean², so for a (nearly) deterministic estimate — light tracing
-# of a 1e-8 light seen directly, s = 0 in a furnace — σ below ~1.5e-8·mean/√n reads as
-# 0.  Comparisons therefore add this relative floor to σ (that resolution for n ≈ 200).
-FP_FLOOR = 1e-9
 
 
 # --------------------------------------------------------------------- helpers
@@ -82,7 +77,7 @@ def assert_matches(image, err, ref, ref_err, where):
     ref = np.broadcast_to(np.asarray(ref, float), image.shape)
     ref_err = np.broadcast_to(np.asarray(ref_err, float), image.shape)
     P = len(image)
-    sigma = np.sqrt(err ** 2 + ref_err ** 2 + (FP_FLOOR * np.abs(ref)) ** 2)
+    sigma = np.sqrt(err ** 2 + ref_err ** 2)
     z_mean = float(z_score(image.mean(), ref.mean(), math.sqrt((sigma ** 2).sum()) / P))
     assert abs(z_mean) < Z_MAX, \
         f"{where}: mean {image.mean():.8g} vs {ref.mean():.8g}, z = {z_mean:.2f}"
@@ -285,7 +280,7 @@ def assert_matches_but_rare(r, ref, ref_err, good, max_share, where):
     share = rare_share(r, good)
     ref = np.broadcast_to(np.asarray(ref, float), r.image.shape)
     assert np.all(share <= max_share * ref), f"{where}: rare share {share / ref} too large"
-    sigma = np.sqrt(r.image_stderr ** 2 + np.asarray(ref_err, float) ** 2 + (FP_FLOOR * ref) ** 2)
+    sigma = np.sqrt(r.image_stderr ** 2 + np.asarray(ref_err, float) ** 2)
     lo = ref - share - Z_MAX * sigma
     hi = ref + Z_MAX * sigma
     assert np.all((r.image >= lo) & (r.image <= hi)), \

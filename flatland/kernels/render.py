@@ -19,14 +19,24 @@ Either way technique (k, s) gets one sample per unit: those with t ≥ 2 (and s 
 estimate pixel j from the spp units of pixel j; light tracing (t = 1) and t = 0
 land anywhere, so each pixel gets its estimate from all P·spp units.
 
-Accumulated (sums and sums of squares, for means and standard errors): each
+Accumulated (sums and second central moments M2, for means and standard errors,
+kernels/moments.py — never sums of squares, which cannot resolve σ below ~1e-8 of the
+mean): each
 technique's unweighted and MIS-weighted estimate, and the combined image of each
 length and of all lengths together; lengths are indexed k − kmin.  The combined value of pixel j is
 I_j = (1/spp) Σ_{units of j} A + (1/(P spp)) Σ_{all units} B_j, where A is the unit's
 weighted sum over techniques with t ≥ 2 and B_j what its t ≤ 1 techniques splat
 into j.  A unit's A and B_j are correlated when it splats into its own pixel, so
-the sums Σ A·B_j and Σ B_j over the units of pixel j are kept as well, for the
-sample covariance (see integrators/bpt.py, ``combined_image``).
+the co-moment Σ (A − Ā)(B_j − B̄_j) and Σ B_j over the units of pixel j are kept as well,
+for the sample covariance (see integrators/bpt.py, ``combined_image``).
+
+Zero contributions are skipped: a technique's accumulator (a pixel's, or a chunk's
+splat buffer entry) keeps shifted data, Σx, Σ(x − k)² and the count of its non-zero
+samples, k being the first of them, turned into M2 when its pixel or chunk is done
+(kernels/moments.py).  The merge joins a chunk's moments to the image's (Chan's formula
+for two batches); an image entry remembers how many units it holds (``last``) and takes
+the zeros it is owed when its next chunk comes, and at the end of the pass
+(:func:`render_pass`).
 
 Splat buffers.  A chunk's splats can land in any pixel, so a buffer spans the whole
 image, [4, lengths, 2, P] and [2, lengths + 1, P].  Only a small pool of them is
@@ -65,6 +75,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .mis import mis_buffers, mis_weight
+from .moments import batch_m2, fold_zeros, reciprocals, shifted_m2, welford_m2, zeros_m2
 from .nrt import borrow, hold, scene_ref
 from .rng import seed_stream
 from .subpath import camera_subpath, light_subpath, subpath_buffers
@@ -72,8 +83,9 @@ from .technique import splats
 from .techniques import technique_contribution
 
 # the shared counters of a pass: next chunk to take, the merge lock, next chunk to merge,
-# and "stop": a thread failed, so the chunk the merge waits for may never come
-NEXT_CHUNK, MERGE_LOCK, NEXT_MERGE, ABORT = 0, 1, 2, 3
+# "stop": a thread failed, so the chunk the merge waits for may never come, and the
+# units (pixel samples) of the chunks merged so far
+NEXT_CHUNK, MERGE_LOCK, NEXT_MERGE, ABORT, MERGED_UNITS = 0, 1, 2, 3, 4
 
 
 def _int64_array(ty):
@@ -147,10 +159,18 @@ def _add_splat(pix_list, val_list, n, pix, val):
     return n + 1
 
 
+@numba.njit(cache=True, inline="always")
+def chunk_units(c, n_chunks, n_pixels, spp):
+    """Units (pixel samples) of chunk c: its pixels c, c + n_chunks, … times spp."""
+    return ((n_pixels - 1 - c) // n_chunks + 1) * spp
+
+
 @numba.njit(cache=True, nogil=True)
 def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels, pool_count,
-                    pool_mark, splat, image_splat):
-    """Add every published chunk that is next in chunk order to the splat sums.
+                    pool_mark, pool_last_s, pool_last_i, pool_shift_s, pool_shift_i, splat,
+                    image_splat, last_s, last_i, spp):
+    """Add every published chunk that is next in chunk order to the splat sums and
+    moments (two batches joined: kernels/moments.py).
 
     Holds the merge lock meanwhile; frees each merged chunk's buffer, cleared where
     the chunk splatted.  A chunk published while another thread holds the lock is
@@ -161,23 +181,48 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
             return
     n = sync[NEXT_MERGE]
     Kn = splat.shape[1]
+    P = pool_mark.shape[1]
     while n < published.shape[0]:
         b = _load(published, n)
         if b < 0:
             break
+        ng = sync[MERGED_UNITS]
+        uc = chunk_units(n, published.shape[0], P, spp)
         for q in range(pool_count[b]):
             pix = pool_pixels[b, q]
-            for a in range(4):
-                for kk in range(Kn):
-                    for tt in range(2):
-                        splat[a, kk, tt, pix] += pool_splat[b, a, kk, tt, pix]
+            for kk in range(Kn):
+                for tt in range(2):
+                    mc = pool_last_s[b, kk, tt, pix]
+                    if mc == 0:
+                        continue   # only zeros from this chunk: the image's entry owes them
+                    n0 = last_s[kk, tt, pix]
+                    for a in (0, 2):
+                        sc = pool_splat[b, a, kk, tt, pix]
+                        m2c = shifted_m2(sc, pool_splat[b, a + 1, kk, tt, pix],
+                                         pool_shift_s[b, a // 2, kk, tt, pix], mc, uc)
+                        sg = splat[a, kk, tt, pix]
+                        splat[a + 1, kk, tt, pix] += zeros_m2(sg, n0, ng) + m2c + batch_m2(sg, ng, sc, uc)
+                        splat[a, kk, tt, pix] += sc
                         pool_splat[b, a, kk, tt, pix] = 0.0
-            for a in range(2):
-                for kk in range(Kn + 1):
-                    image_splat[a, kk, pix] += pool_image[b, a, kk, pix]
-                    pool_image[b, a, kk, pix] = 0.0
+                        pool_splat[b, a + 1, kk, tt, pix] = 0.0
+                    last_s[kk, tt, pix] = ng + uc
+                    pool_last_s[b, kk, tt, pix] = 0
+            for kk in range(Kn + 1):
+                mc = pool_last_i[b, kk, pix]
+                if mc == 0:
+                    continue
+                sc = pool_image[b, 0, kk, pix]
+                m2c = shifted_m2(sc, pool_image[b, 1, kk, pix], pool_shift_i[b, kk, pix], mc, uc)
+                sg = image_splat[0, kk, pix]
+                image_splat[1, kk, pix] += zeros_m2(sg, last_i[kk, pix], ng) + m2c + batch_m2(sg, ng, sc, uc)
+                image_splat[0, kk, pix] += sc
+                pool_image[b, 0, kk, pix] = 0.0
+                pool_image[b, 1, kk, pix] = 0.0
+                last_i[kk, pix] = ng + uc
+                pool_last_i[b, kk, pix] = 0
             pool_mark[b, pix] = 0
         pool_count[b] = 0
+        sync[MERGED_UNITS] = ng + uc
         _store(pool_free, b, 1)
         n += 1
     sync[NEXT_MERGE] = n
@@ -209,7 +254,8 @@ def _touch(mark, pixels, n, pix):
 @numba.njit(cache=True, nogil=True)
 def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, independent,
                   enabled, sync, published, pool_free, pool_splat, pool_image, pool_pixels,
-                  pool_count, pool_mark, tech, own, cross, splat, image_splat, n_bad):
+                  pool_count, pool_mark, pool_last_s, pool_last_i, pool_shift_s, pool_shift_i,
+                  tech, own, cross, splat, image_splat, last_s, last_i, n_bad):
     """Render chunks until none is left (see :func:`render_pass` and the module docstring)."""
     P = sd.cam_pixels
     n_chunks = published.shape[0]
@@ -224,8 +270,12 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     en = borrow(enabled)
     state_owned = np.zeros(1, dtype=np.uint64)
     state = borrow(state_owned)
-    # a pixel's sums: techniques [4, Kn, S], own [2, Kn+1], cross [2, Kn+1]; a unit's A
+    # a pixel's sums and moments: techniques [4, Kn, S] (shifted data: Σv, Σ(v − k)²,
+    # Σwv, Σ(wv − k')², with the shifts and the count of non-zero samples), own
+    # [2, Kn+1], cross [2, Kn+1]; a unit's A
     acc_t = np.zeros((4, Kn, S))
+    shift_t = np.zeros((2, Kn, S))
+    held_t = np.zeros((Kn, S), dtype=np.int64)
     acc_o = np.zeros((2, Kn + 1))
     acc_x = np.zeros((2, Kn + 1))
     A = np.zeros(Kn + 1)
@@ -242,15 +292,22 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
             break
         sb = pool_splat[b]
         ib = pool_image[b]
+        held_s = pool_last_s[b]
+        held_i = pool_last_i[b]
+        shift_s = pool_shift_s[b]
+        shift_i = pool_shift_i[b]
         touched = pool_pixels[b]
         mark = pool_mark[b]
         n_touched = 0
         for j in range(c, P, n_chunks):
             acc_t[:] = 0.0
+            held_t[:] = 0
+            shift_t[:] = 0.0
             acc_o[:] = 0.0
             acc_x[:] = 0.0
             for i in range(spp):
                 unit = sample_offset + i
+                r_i, r_i1 = reciprocals(i)
                 nC = 0
                 nL = 0
                 if not independent:
@@ -285,38 +342,54 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                             continue
                         if splats(k, s):
                             n_touched = _touch(mark, touched, n_touched, pix)
+                            if held_s[kk, t, pix] == 0:
+                                shift_s[0, kk, t, pix] = v
+                                shift_s[1, kk, t, pix] = wv
+                            held_s[kk, t, pix] += 1
+                            d0 = v - shift_s[0, kk, t, pix]
+                            d1 = wv - shift_s[1, kk, t, pix]
                             sb[0, kk, t, pix] += v
-                            sb[1, kk, t, pix] += v * v
+                            sb[1, kk, t, pix] += d0 * d0
                             sb[2, kk, t, pix] += wv
-                            sb[3, kk, t, pix] += wv * wv
+                            sb[3, kk, t, pix] += d1 * d1
                             n_len = _add_splat(len_pix, len_val, n_len, pix, wv)
                             n_spl = _add_splat(spl_pix, spl_val, n_spl, pix, wv)
                         else:
+                            if held_t[kk, s] == 0:
+                                shift_t[0, kk, s] = v
+                                shift_t[1, kk, s] = wv
+                            held_t[kk, s] += 1
+                            d0 = v - shift_t[0, kk, s]
+                            d1 = wv - shift_t[1, kk, s]
                             acc_t[0, kk, s] += v
-                            acc_t[1, kk, s] += v * v
+                            acc_t[1, kk, s] += d0 * d0
                             acc_t[2, kk, s] += wv
-                            acc_t[3, kk, s] += wv * wv
+                            acc_t[3, kk, s] += d1 * d1
                             A[kk] += wv
-                    # the combined image of length k
-                    acc_o[0, kk] += A[kk]
-                    acc_o[1, kk] += A[kk] * A[kk]
-                    A[Kn] += A[kk]
+                    # the combined image of length k: its splats, then this pixel's A
+                    b_own = 0.0
                     for q in range(n_len):
-                        ib[0, kk, len_pix[q]] += len_val[q]
-                        ib[1, kk, len_pix[q]] += len_val[q] * len_val[q]
-                        if len_pix[q] == j:
-                            acc_x[0, kk] += A[kk] * len_val[q]
-                            acc_x[1, kk] += len_val[q]
+                        pix = len_pix[q]
+                        _splat_shifted(ib, shift_i, held_i, kk, pix, len_val[q])
+                        if pix == j:
+                            b_own = len_val[q]
+                    _own_and_cross(acc_o, acc_x, kk, r_i, r_i1, A[kk], b_own)
+                    A[Kn] += A[kk]
                 # the combined image of all lengths
-                acc_o[0, Kn] += A[Kn]
-                acc_o[1, Kn] += A[Kn] * A[Kn]
+                b_own = 0.0
                 for q in range(n_spl):
-                    ib[0, Kn, spl_pix[q]] += spl_val[q]
-                    ib[1, Kn, spl_pix[q]] += spl_val[q] * spl_val[q]
-                    if spl_pix[q] == j:
-                        acc_x[0, Kn] += A[Kn] * spl_val[q]
-                        acc_x[1, Kn] += spl_val[q]
-            # pixel j is this chunk's alone: its sums go to the shared images once
+                    pix = spl_pix[q]
+                    _splat_shifted(ib, shift_i, held_i, Kn, pix, spl_val[q])
+                    if pix == j:
+                        b_own = spl_val[q]
+                _own_and_cross(acc_o, acc_x, Kn, r_i, r_i1, A[Kn], b_own)
+            # pixel j is this chunk's alone: its sums and moments go to the shared images
+            # once (the techniques' shifted data turned into M2 over all spp samples)
+            for kk in range(Kn):
+                for s in range(S):
+                    for a in range(2):
+                        acc_t[2 * a + 1, kk, s] = shifted_m2(acc_t[2 * a, kk, s], acc_t[2 * a + 1, kk, s],
+                                                             shift_t[a, kk, s], held_t[kk, s], spp)
             for a in range(4):
                 for kk in range(Kn):
                     for s in range(S):
@@ -328,11 +401,34 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
         pool_count[b] = n_touched
         _store(published, c, b)
         merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels,
-                        pool_count, pool_mark, splat, image_splat)
+                        pool_count, pool_mark, pool_last_s, pool_last_i, pool_shift_s,
+                        pool_shift_i, splat, image_splat, last_s, last_i, spp)
     hold(sub_owned)
     hold(mis_owned)
     hold(lists_owned)
     hold(state_owned)
+
+
+@numba.njit(cache=True, inline="always")
+def _splat_shifted(ib, shift_i, held_i, kk, pix, x):
+    """A unit's splat x into pixel pix of the combined image kk: shifted data (the
+    chunk's Σx, Σ(x − k)², k and count; kernels/moments.py)."""
+    if held_i[kk, pix] == 0:
+        shift_i[kk, pix] = x
+    held_i[kk, pix] += 1
+    d = x - shift_i[kk, pix]
+    ib[0, kk, pix] += x
+    ib[1, kk, pix] += d * d
+
+
+@numba.njit(cache=True, inline="always")
+def _own_and_cross(acc_o, acc_x, kk, r_i, r_i1, a, b_own):
+    """Unit i of the pixel, (r_i, r_i1) = reciprocals(i): A = a into Σ A and its M2,
+    B_j = b_own into Σ B_j and the co-moment Σ (A − Ā)(B_j − B̄_j) (kernels/moments.py)."""
+    acc_x[0, kk] += (a - acc_o[0, kk] * r_i) * (b_own - (acc_x[1, kk] + b_own) * r_i1)
+    acc_o[1, kk] += welford_m2(acc_o[0, kk], r_i, r_i1, a)
+    acc_o[0, kk] += a
+    acc_x[1, kk] += b_own
 
 
 _pool = None
@@ -375,14 +471,15 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
     threads (see the module docstring); the result does not depend on their number.
 
     Returns a tuple of arrays (Kn = kmax − kmin + 1 lengths, indexed k − kmin;
-    S = kmax + 2, P pixels, C chunks):
-      tech [4, Kn, S, P]    per-pixel techniques (t ≥ 2, s = 0): Σ unweighted, Σ its
-                            square, Σ weighted, Σ its square, indexed [., k − kmin, s, j]
-      splat [4, Kn, 2, P]   the same for t = 1 (index 1) and t = 0 (index 0)
-      own [2, Kn+1, P]      Σ A and Σ A² per length (index Kn: all lengths)
-      image_splat [2, Kn+1, P]  Σ B_j and Σ B_j²
-      cross [2, Kn+1, P]    over the units of pixel j: Σ A·B_j and Σ B_j (B_j: what the
-                            unit splats into its own pixel)
+    S = kmax + 2, P pixels, C chunks); M2 is a second central moment Σ (x − x̄)²
+    (kernels/moments.py):
+      tech [4, Kn, S, P]    per-pixel techniques (t ≥ 2, s = 0) over pixel j's spp units:
+                            Σ unweighted, its M2, Σ weighted, its M2, indexed [., k − kmin, s, j]
+      splat [4, Kn, 2, P]   the same for t = 1 (index 1) and t = 0 (index 0), over all P·spp units
+      own [2, Kn+1, P]      Σ A and its M2 per length (index Kn: all lengths), over spp units
+      image_splat [2, Kn+1, P]  Σ B_j and its M2, over P·spp units
+      cross [2, Kn+1, P]    over the units of pixel j: the co-moment Σ (A − Ā)(B_j − B̄_j)
+                            and Σ B_j (B_j: what the unit splats into its own pixel)
       n_bad [C]             non-finite estimates (there must be none)
     """
     n = max(1, min(_threads(), int(n_chunks)))
@@ -402,26 +499,35 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
             f.result()
     if sync[NEXT_MERGE] != int(n_chunks):
         raise RuntimeError(f"internal error: {int(sync[NEXT_MERGE])} of {n_chunks} chunks merged")
-    tech, own, cross, splat, image_splat, n_bad = args[-6:]
+    tech, own, cross, splat, image_splat, last_s, last_i, n_bad = args[-8:]
+    # the zeros still owed: every pixel's splat moments span all P·spp units
+    units = int(sd.cam_pixels) * int(spp)
+    splat[1] = fold_zeros(splat[0], splat[1], last_s, units)
+    splat[3] = fold_zeros(splat[2], splat[3], last_s, units)
+    image_splat[1] = fold_zeros(image_splat[0], image_splat[1], last_i, units)
     return tech, splat, own, image_splat, cross, n_bad
 
 
 def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
                    independent, enabled, n_buffers):
     """The arguments of :func:`render_chunks` for one pass: the settings, the shared
-    counters, a pool of min(n_buffers, n_chunks) splat buffers and zeroed sums."""
+    counters, a pool of min(n_buffers, n_chunks) splat buffers (sums, moments and the
+    samples each holds) and zeroed sums."""
     P = int(sd.cam_pixels)
     n_chunks = int(n_chunks)
     Kn = int(kmax) - int(kmin) + 1
     S = int(kmax) + 2
     B = max(1, min(int(n_buffers), n_chunks))   # any B ≥ 1 is free of deadlock (module doc)
-    sync = np.zeros(4, dtype=np.int64)
+    sync = np.zeros(5, dtype=np.int64)
     published = np.full(n_chunks, -1, dtype=np.int64)
     pool = (np.ones(B, dtype=np.int64), np.zeros((B, 4, Kn, 2, P)), np.zeros((B, 2, Kn + 1, P)),
             np.zeros((B, P), dtype=np.int64), np.zeros(B, dtype=np.int64),
-            np.zeros((B, P), dtype=np.uint8))
+            np.zeros((B, P), dtype=np.uint8), np.zeros((B, Kn, 2, P), dtype=np.int64),
+            np.zeros((B, Kn + 1, P), dtype=np.int64), np.zeros((B, 2, Kn, 2, P)),
+            np.zeros((B, Kn + 1, P)))
     sums = (np.zeros((4, Kn, S, P)), np.zeros((2, Kn + 1, P)), np.zeros((2, Kn + 1, P)),
-            np.zeros((4, Kn, 2, P)), np.zeros((2, Kn + 1, P)), np.zeros(n_chunks, dtype=np.int64))
+            np.zeros((4, Kn, 2, P)), np.zeros((2, Kn + 1, P)), np.zeros((Kn, 2, P), dtype=np.int64),
+            np.zeros((Kn + 1, P), dtype=np.int64), np.zeros(n_chunks, dtype=np.int64))
     # fixed argument types: one compiled signature whatever the caller passes
     return (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
             float(beta), bool(independent), np.ascontiguousarray(enabled, dtype=np.bool_),
