@@ -11,14 +11,17 @@ in fixed passes, sums turned into images with standard errors.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..errors import SceneError
+from ..kernels.moments import combine, combine_comoment, variance
 from ..kernels.technique import CAN_SAMPLE, NOT_ENABLED
 from ..technique import Technique, scene_obstacles, techniques_of_length
+from .progressive import StoppingRule, relative_error
 from ..scene import Scene, compile_scene
 
 #: pixel-samples per kernel call; a fixed constant so that the way a render is cut
@@ -106,6 +109,7 @@ class BPTImages:
     independent: bool
     spp: int = 0                 # samples per pixel behind the images
     interrupted: bool = False    # stopped early by Ctrl-C (``interruptible`` renders only)
+    stopped_by: str = "spp"      # what ended it: "spp", "seconds", "until" (or "interrupted")
 
     def by_length(self, k: int) -> TechniqueImages:
         return next(r for r in self.lengths if r.length == k)
@@ -143,14 +147,18 @@ def technique_mask(kmax: int, techniques=None) -> np.ndarray:
 
 def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
                beta: float = 2.0, independent: bool = False, progress: bool = False,
-               desc: str = "render", enabled=None, interruptible: bool = False):
+               desc: str = "render", enabled=None, interruptible: bool = False, stop=None):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
     With ``interruptible``, Ctrl-C (KeyboardInterrupt) ends the render after the last
-    finished pass instead of losing it (unless no pass has finished).
+    finished pass instead of losing it (unless no pass has finished).  With ``stop``
+    (a :class:`~flatland.integrators.progressive.StoppingRule`), ``spp`` is ignored:
+    passes run until the rule stops them, sized by it, the error it watches being that
+    of the image of all lengths.
 
-    Returns ((tech, splat, own, image_splat, cross), spp_done): the sums over the
-    passes that ran, and the samples per pixel behind them.  Lengths are indexed
+    Returns ((tech, splat, own, image_splat, cross), spp_done): the sums and moments
+    over the passes that ran (see kernels/render.py ``render_pass``; passes joined by
+    :func:`join_passes`), and the samples per pixel behind them.  Lengths are indexed
     k − kmin (Kn = kmax − kmin + 1 of them; index Kn: all lengths together):
     tech [4, Kn, S, P], splat [4, Kn, 2, P], own [2, Kn+1, P], image_splat [2, Kn+1, P],
     cross [2, Kn+1, P].
@@ -161,12 +169,17 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
     n_chunks = min(P, 64)
     if enabled is None:
         enabled = technique_mask(kmax)
-    per_pass = max(1, min(spp, PASS_BUDGET // P))
-    passes = [(o, min(per_pass, spp - o)) for o in range(0, spp, per_pass)]
+    max_pass = max(1, PASS_BUDGET // P)
+    if stop is None:
+        per_pass = min(spp, max_pass)
+        passes = iter([(o, min(per_pass, spp - o)) for o in range(0, spp, per_pass)])
+    else:
+        stop.begin()
+        passes = _progressive_passes(stop, max_pass, lambda: totals, lambda: done, kmax - kmin + 1, P)
     bar = None
-    if progress and len(passes) > 1:
+    if progress and (stop is not None or spp > max_pass):
         from tqdm import tqdm
-        bar = tqdm(total=spp, desc=desc, unit="spp", leave=False)
+        bar = tqdm(total=None if stop is not None else spp, desc=desc, unit="spp", leave=False)
     totals, done = None, 0
     try:
         for offset, n in passes:
@@ -177,7 +190,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
                 raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                    "estimates; please report the scene and settings")
             part = (tech, splat, own, image_splat, cross)
-            totals = part if totals is None else tuple(a + b for a, b in zip(totals, part))
+            totals = part if totals is None else join_passes(totals, done, part, n, P)
             done += n
             if bar is not None:
                 bar.update(n)
@@ -190,14 +203,49 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
     return totals, done
 
 
-def mean_and_stderr(total, total_sq, n):
-    """Sample mean and its standard error from a sum and a sum of squares over n samples."""
-    mean = total / n
-    var = np.maximum(total_sq / n - mean * mean, 0.0) * (n / max(n - 1, 1))
-    return mean, np.sqrt(var / n)
+def join_passes(a, n_a, b, n_b, n_pixels):
+    """The sums and moments of two passes of n_a and n_b spp (tuples as from
+    ``render_pass``: tech, splat, own, image_splat, cross) as those of one: sums add
+    (so the means are those of one long pass, bit for bit, when the passes' sums are),
+    moments join by Chan's formula (kernels/moments.py)."""
+    out = []
+    for x, y, per in zip(a[:4], b[:4], (1, n_pixels, 1, n_pixels)):
+        z = np.empty_like(x)
+        for m in range(0, x.shape[0], 2):
+            z[m], z[m + 1] = combine(x[m], x[m + 1], n_a * per, y[m], y[m + 1], n_b * per)
+        out.append(z)
+    (own_a, cross_a), (own_b, cross_b) = (a[2], a[4]), (b[2], b[4])
+    cross = np.empty_like(cross_a)
+    cross[0] = combine_comoment(cross_a[0], own_a[0], cross_a[1], n_a,
+                                cross_b[0], own_b[0], cross_b[1], n_b)
+    cross[1] = cross_a[1] + cross_b[1]
+    return (*out, cross)
 
 
-def combined_image(own_sum, own_sq, splat_sum, splat_sq, cross, spp, n_pixels):
+def _progressive_passes(stop, max_pass, totals, done, Kn, P):
+    """(offset, spp) of each pass a stopping rule asks for; ``totals()`` and ``done()``
+    read the sums so far (index Kn: the image of all lengths)."""
+    while True:
+        d = done()
+        error = math.inf
+        if d and stop.until is not None:
+            _, own, image_splat, cross = totals()[1:]
+            image, image_err = combined_image(own[0, Kn], own[1, Kn], image_splat[0, Kn],
+                                              image_splat[1, Kn], cross[:, Kn], d, P)
+            error = relative_error(image, image_err)
+        n = stop.next_pass(d, error, max_pass)
+        if n == 0:
+            return
+        yield d, n
+
+
+def mean_and_stderr(total, m2, n):
+    """Sample mean and its standard error from a sum and its second central moment
+    M2 = Σ (x − x̄)² over n samples (kernels/moments.py)."""
+    return total / n, np.sqrt(variance(m2, n) / n)
+
+
+def combined_image(own_sum, own_m2, splat_sum, splat_m2, cross, spp, n_pixels):
     """I_j = mean of A over pixel j's units + mean of B_j over all units, and its stderr.
 
     Var I_j = Var A / spp + Var B_j / N + 2 Cov(A, B_j) / N with N = P·spp: a unit's
@@ -205,13 +253,15 @@ def combined_image(own_sum, own_sq, splat_sum, splat_sq, cross, spp, n_pixels):
     light sub-path), every other pair of terms is independent.  The covariance is
     the sample covariance over pixel j's own units, (Σ A B − Σ A Σ B / spp)/(spp − 1),
     whose noise cancels with A's (a mean of B over all units would not).
+    ``own_m2``, ``splat_m2`` are second central moments and ``cross[0]`` the co-moment
+    Σ (A − Ā)(B_j − B̄_j) (kernels/moments.py).
     """
     N = spp * n_pixels
     a_mean = own_sum / spp
     b_mean = splat_sum / N
-    var_a = np.maximum(own_sq / spp - a_mean ** 2, 0.0) * (spp / max(spp - 1, 1))
-    var_b = np.maximum(splat_sq / N - b_mean ** 2, 0.0) * (N / max(N - 1, 1))
-    cov = (cross[0] - own_sum * cross[1] / spp) / max(spp - 1, 1)
+    var_a = variance(own_m2, spp)
+    var_b = variance(splat_m2, N)
+    cov = cross[0] / max(spp - 1, 1)
     var = np.maximum(var_a / spp + var_b / N + 2 * cov / N, 0.0)
     return a_mean + b_mean, np.sqrt(var)
 
@@ -230,7 +280,8 @@ def heuristic_code(mis: str, beta: float) -> int:
 def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, mis: str = "balance",
                       beta: float = 2.0, progress: bool = False, compiled=None,
                       independent: bool = False, techniques=None,
-                      interruptible: bool = False) -> TechniqueImages:
+                      interruptible: bool = False, seconds=None, until=None, max_spp=None,
+                      clock=None) -> TechniqueImages:
     """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
@@ -244,11 +295,14 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     ``compiled`` reuses a ``compile_scene(scene)``; ``progress`` shows a bar;
     ``interruptible``: Ctrl-C keeps the passes already finished (``extra["interrupted"]``
     is then True, and ``spp`` says how many samples are behind the images).
-    Returns a :class:`TechniqueImages`.
+    ``seconds``, ``until``, ``max_spp``, ``clock``: render to a budget or a target
+    instead of ``spp`` (see :func:`render_bpt`; ``extra["stopped_by"]`` says which
+    ended it).  Returns a :class:`TechniqueImages`.
     """
     check_settings(length, spp, seed)
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
-                      independent, techniques, interruptible).lengths[0]
+                      independent, techniques, interruptible, seconds, until, max_spp,
+                      clock).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
@@ -261,7 +315,8 @@ def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16
 def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, seed: int = 0,
                mis: str = "balance", beta: float = 2.0, progress: bool = False, compiled=None,
                independent: bool = False, techniques=None,
-               interruptible: bool = False) -> BPTImages:
+               interruptible: bool = False, seconds=None, until=None, max_spp=None,
+               clock=None) -> BPTImages:
     """Bidirectional path tracing of lengths min_length … max_length.
 
     With sub-path reuse (the default), one camera and one light sub-path per sample
@@ -272,21 +327,40 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     estimation): MIS then combines the enabled ones only, and the others' images
     are zero.  ``interruptible``: Ctrl-C keeps the passes already finished
     (``interrupted`` and ``spp`` of the result say so).
+
+    To a budget or a target (integrators/progressive.py): with ``seconds`` (of
+    rendering) and/or ``until`` (a relative error of the image of all lengths, such
+    as 0.01 or "1%"), ``spp`` is ignored: passes run until the first of them is met,
+    or ``max_spp`` samples per pixel; ``spp`` of the result says how many were taken
+    and ``stopped_by`` which limit ended it.  ``clock`` replaces time.perf_counter
+    (tests).  The result is that of a render of its spp, to rounding.
     """
     check_settings(min_length, spp, seed, name="min_length")
     check_settings(max_length, spp, seed, name="max_length")
     if min_length > max_length:
         raise SceneError("min_length", f"minimum length {min_length} exceeds maximum {max_length}")
     heuristic = heuristic_code(mis, beta)
+    stop = None
+    if seconds is not None or until is not None:
+        if max_spp is not None:
+            check_settings(min_length, max_spp, seed, name="min_length")
+        stop = StoppingRule(seconds, until, max_spp, clock if clock is not None else time.perf_counter)
     sd = compiled if compiled is not None else compile_scene(scene)
     P = sd.cam_pixels
     start = time.perf_counter()
     enabled = technique_mask(max_length, techniques)
     (tech, splat, own, image_splat, cross), done = run_passes(
         sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress,
-        enabled=enabled, interruptible=interruptible)
-    seconds = time.perf_counter() - start
-    interrupted, spp = done < spp, done
+        enabled=enabled, interruptible=interruptible, stop=stop)
+    took = time.perf_counter() - start
+    if stop is None:
+        interrupted, stopped_by = done < spp, "spp"
+    else:
+        interrupted, stopped_by = not stop.stopped_by, stop.stopped_by
+    spp = done
+    extra = dict(interrupted=True) if interrupted else {}
+    if stop is not None:
+        extra["stopped_by"] = stopped_by or "interrupted"
     out = []
     for k in range(min_length, max_length + 1):
         kk = k - min_length
@@ -307,13 +381,13 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
             image=image, image_stderr=image_err, can_sample=obstacle == CAN_SAMPLE, obstacle=obstacle,
-            samples=samples, mis=mis, beta=float(beta), seconds=seconds,
-            extra=dict(interrupted=True) if interrupted else {}))
+            samples=samples, mis=mis, beta=float(beta), seconds=took, extra=dict(extra)))
     Kn = max_length - min_length + 1
     image, image_err = combined_image(own[0, Kn], own[1, Kn], image_splat[0, Kn], image_splat[1, Kn],
                                       cross[:, Kn], spp, P)
-    return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=seconds,
-                     independent=independent, spp=spp, interrupted=interrupted)
+    return BPTImages(lengths=out, image=image, image_stderr=image_err, seconds=took,
+                     independent=independent, spp=spp, interrupted=interrupted,
+                     stopped_by=stopped_by or "interrupted")
 
 
 def compare_reuse(scene: Scene, min_length: int, max_length: int, spp: int = 64, seed: int = 0,
