@@ -1,6 +1,7 @@
 """The flatland command: bidirectional path sampling in the plane, technique by technique.
 
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--quiet]
+    flatland render SCENE --seconds T | --until 1%   # to a time budget or a target error
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
     flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
     flatland scenes                      # list the built-in scenes
@@ -18,6 +19,8 @@ from .errors import SceneError
 
 #: samples per pixel of the table of ``flatland techniques`` (cornell, k ≤ 4: about 2 s)
 DEFAULT_FIGURE_SPP = 2048
+#: samples per pixel of ``render`` and ``bpt`` without --spp, --seconds or --until
+DEFAULT_SPP = 64
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,10 +30,12 @@ def _parser() -> argparse.ArgumentParser:
     r = sub.add_parser("render", help="render every technique of one path length")
     r.add_argument("scene", help="a .toml scene file or a built-in scene name")
     r.add_argument("--length", "-k", type=int, default=3, help="path length k (edges), default 3")
-    r.add_argument("--spp", type=int, default=64, help="samples per pixel, default 64")
+    r.add_argument("--spp", type=int, default=None,
+                   help="samples per pixel, default 64 (with --seconds/--until: the most to take)")
     r.add_argument("--seed", type=int, default=0, help="random seed, default 0")
     r.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
     r.add_argument("--out", "-o", default=None, help="output file: .png (strips) or .npz (arrays)")
+    _budget_arguments(r)
     _mis_arguments(r)
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
 
@@ -38,9 +43,11 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("scene", help="a .toml scene file or a built-in scene name")
     b.add_argument("--max-length", "-K", type=int, default=6, help="longest path length, default 6")
     b.add_argument("--min-length", type=int, default=1, help="shortest path length, default 1")
-    b.add_argument("--spp", type=int, default=64, help="samples per pixel, default 64")
+    b.add_argument("--spp", type=int, default=None,
+                   help="samples per pixel, default 64 (with --seconds/--until: the most to take)")
     b.add_argument("--seed", type=int, default=0, help="random seed, default 0")
     b.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
+    _budget_arguments(b)
     b.add_argument("--independent", action="store_true",
                    help="sample every technique's sub-paths independently (no sub-path reuse)")
     b.add_argument("--compare", action="store_true",
@@ -93,6 +100,36 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
+
+
+def _budget_arguments(p):
+    p.add_argument("--seconds", type=float, default=None, metavar="T",
+                   help="render for T seconds (warm; whole passes) instead of a fixed spp")
+    p.add_argument("--until", default=None, metavar="E",
+                   help="render until the image's relative RMS standard error is at most E "
+                        "(e.g. 1%% or 0.01)")
+
+
+def _budget(args) -> dict:
+    """The render's sample count or stopping rule from --spp, --seconds and --until."""
+    if args.seconds is None and args.until is None:
+        if args.spp is None:
+            args.spp = DEFAULT_SPP
+        return {}
+    from .integrators.progressive import StoppingRule
+    rule = StoppingRule(args.seconds, args.until, args.spp)     # checks the values
+    cap = args.spp
+    args.spp = cap if cap is not None else DEFAULT_SPP
+    return dict(seconds=rule.seconds, until=rule.until, max_spp=cap)
+
+
+def _stopped(result_spp: int, stopped_by: str, args) -> str:
+    """How the render ended, for the summary line (with --seconds/--until)."""
+    if args.seconds is None and args.until is None:
+        return f"{result_spp} spp"
+    why = {"seconds": f"the {args.seconds} s budget", "until": f"relative error ≤ {args.until}",
+           "spp": "the --spp cap"}.get(stopped_by, stopped_by)
+    return f"{result_spp} spp (stopped by {why})"
 
 
 def _mis_arguments(p):
@@ -172,6 +209,10 @@ def _bpt(args) -> int:
     from .integrators.bpt import compare_reuse, render_bpt
 
     _check_out(args.out)
+    budget = _budget(args)
+    if args.compare and budget:
+        raise SceneError("--compare", "it compares two renders of --spp samples: drop "
+                         "--seconds/--until")
     if args.compare and args.out:
         raise SceneError("--compare", "it compares two renders and writes no file: drop --out "
                          "(or drop --compare to write the render)")
@@ -192,12 +233,13 @@ def _bpt(args) -> int:
     with _Compiling(args.quiet):
         result = render_bpt(scene, args.min_length, args.max_length, args.spp, args.seed, args.mis,
                             args.beta, progress=not args.quiet, independent=args.independent,
-                            interruptible=True)
+                            interruptible=True, **budget)
     if args.out:
         save_bpt(result, args.out, scene.name)
     if not args.quiet:
         P = len(result.image)
-        print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, {result.spp} spp, "
+        print(f"{scene.name}: lengths {args.min_length}…{args.max_length}, "
+              f"{_stopped(result.spp, result.stopped_by, args)}, "
               f"{'independent' if args.independent else 'reuse'}, {args.mis}, {result.seconds:.2f} s")
         for r in result.lengths:
             err = (r.image_stderr ** 2).sum() ** 0.5 / P
@@ -214,8 +256,9 @@ def _interrupted(interrupted: bool, done: int, args) -> int:
     if not interrupted:
         return 0
     kept = f"{args.out} holds them" if args.out else "nothing written (no --out)"
-    print(f"flatland: interrupted after {done} of {args.spp} samples per pixel; {kept}",
-          file=sys.stderr)
+    of = "" if getattr(args, "seconds", None) is not None or getattr(args, "until", None) is not None \
+        else f" of {args.spp}"
+    print(f"flatland: interrupted after {done}{of} samples per pixel; {kept}", file=sys.stderr)
     return 130
 
 
@@ -243,15 +286,17 @@ def _render(args) -> int:
     from .technique import Technique
 
     _check_out(args.out)
+    budget = _budget(args)
     scene = _load(args)
     with _Compiling(args.quiet):
         result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
                                    mis=args.mis, beta=args.beta, progress=not args.quiet,
-                                   interruptible=True)
+                                   interruptible=True, **budget)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:
-        print(f"{scene.name}: length {result.length}, {result.spp} spp, seed {result.seed}, "
+        print(f"{scene.name}: length {result.length}, "
+              f"{_stopped(result.spp, result.extra.get('stopped_by', 'spp'), args)}, seed {result.seed}, "
               f"{result.seconds:.2f} s")
         P = result.unweighted.shape[1]
         print(f"  {'':26} {'unweighted':>22} {'weighted (' + result.mis + ')':>22}")
@@ -275,7 +320,8 @@ def _render(args) -> int:
 #: the parameters of the Python API that errors name, and the flags they come from here
 _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
           "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
-          "technique": "--technique", "pixels": "--pixels"}
+          "technique": "--technique", "pixels": "--pixels", "seconds": "--seconds",
+          "until": "--until"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -230,3 +230,30 @@ def test_ctrl_c_keeps_what_was_finished(tmp_path):
     assert data["interrupted"] and 0 < spp < 5_000_000
     assert list(data["samples"]) == [spp] * 4 + [16 * spp] * 2
     assert np.isfinite(data["image"]).all() and data["image"].mean() > 0
+
+
+def test_render_and_bpt_to_a_target_and_a_budget(tmp_path):
+    """--until reaches its target and records the spp; --seconds with an --spp cap;
+    bad values are one line naming the flag."""
+    npz = tmp_path / "u.npz"
+    r = run("render", "cornell", "--length", "2", "--until", "5%", "--out", str(npz))
+    assert r.returncode == 0, r.stderr
+    assert "stopped by relative error ≤ 5%" in r.stdout
+    data = np.load(npz)
+    assert str(data["stopped_by"]) == "until" and int(data["spp"]) >= 1
+    P = data["image"].shape[0]
+    assert np.sqrt(np.mean(data["image_stderr"] ** 2)) / data["image"].mean() <= 0.05
+    assert list(data["samples"]) == [int(data["spp"])] * 2 + [P * int(data["spp"])] * 2
+    npz = tmp_path / "s.npz"
+    r = run("bpt", "furnace", "--max-length", "3", "--seconds", "30", "--spp", "7", "--out", str(npz),
+            "--quiet")
+    assert r.returncode == 0, r.stderr
+    data = np.load(npz)
+    assert int(data["spp"]) == 7 and str(data["stopped_by"]) == "spp" and not data["interrupted"]
+    for args, flag in ((("--until", "x"), "--until"), (("--until", "0%"), "--until"),
+                       (("--seconds", "-1"), "--seconds")):
+        r = run("render", "furnace", *args)
+        assert r.returncode == 2 and flag in r.stderr and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    r = run("bpt", "furnace", "--compare", "--seconds", "1")
+    assert r.returncode == 2 and "--compare" in r.stderr
