@@ -8,7 +8,11 @@ dict) and ``README.md`` (a gallery: each figure with the course point it makes).
 Modules written by other parts of the project are imported lazily: one that is not
 there yet is skipped with a warning (printed, and listed under "skipped" in the index),
 never silently.  Everything is a function of the seed: the same seed writes the same
-figures and the same index.  ``quick`` makes every module use small sample counts (a
+figures and the same index.  Each module writes into a staging folder beside the others
+(``.<name>.partial``), whose files are renamed into place when the module is done; Ctrl-C
+therefore leaves every figure whole: the modules finished so far are in place (and in
+``index.json`` and ``README.md``, beside the earlier run's entries for the rest), and the
+command exits with status 130.  ``quick`` makes every module use small sample counts (a
 smoke test and a preview: the whole quick run takes well under two minutes); the full
 run takes several minutes on two cores.
 """
@@ -18,6 +22,8 @@ from __future__ import annotations
 import importlib
 import json
 import math
+import os
+import shutil
 import sys
 import time
 from dataclasses import dataclass
@@ -184,32 +190,30 @@ def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: b
     index = {"seed": int(seed), "quick": bool(quick), "figures": {}, "skipped": {}}
     docs, seconds = {}, {}
     bar = tqdm(FIGURES, desc="figures", unit="module", disable=not progress, file=sys.stderr)
-    for fm in bar:
-        bar.set_postfix_str(fm.name)
-        fn, mod, why = _load(fm)
-        if fn is None:
-            print(f"flatland figures: warning: skipping {fm.name!r}: {why}", file=sys.stderr)
-            index["skipped"][fm.name] = why
-            continue
-        start = time.perf_counter()
-        result = fn(out, quick=quick, seed=seed)
-        if isinstance(result, (list, tuple)):       # a module that returns only its files
-            result = {"files": list(result), "data": {}}
-        seconds[fm.name] = time.perf_counter() - start
-        files = []
-        for f in result.get("files", []):
-            p = Path(f)
-            try:
-                files.append(str(p.resolve().relative_to(out.resolve())))
-            except ValueError:
-                files.append(str(p))
-        index["figures"][fm.name] = {"title": fm.title, "files": files,
-                                     "data": jsonable(result.get("data", {}))}
-        docs[fm.name] = {**CAPTIONS, **(getattr(mod, "CAPTIONS", None) or {}),
-                         **(result.get("captions") or {}), "__doc__": _module_doc(mod) or fm.point}
-    bar.close()
-    (out / "index.json").write_text(json.dumps(jsonable(index), indent=1, allow_nan=False) + "\n")
-    (out / "README.md").write_text(gallery(index, docs))
+    try:
+        for fm in bar:
+            bar.set_postfix_str(fm.name)
+            fn, mod, why = _load(fm)
+            if fn is None:
+                print(f"flatland figures: warning: skipping {fm.name!r}: {why}", file=sys.stderr)
+                index["skipped"][fm.name] = why
+                continue
+            start = time.perf_counter()
+            result, files = _run_staged(fm, fn, out, quick, seed)
+            seconds[fm.name] = time.perf_counter() - start
+            index["figures"][fm.name] = {"title": fm.title, "files": files,
+                                         "data": jsonable(result.get("data", {}))}
+            docs[fm.name] = {**CAPTIONS, **(getattr(mod, "CAPTIONS", None) or {}),
+                             **(result.get("captions") or {}), "__doc__": _module_doc(mod) or fm.point}
+    except KeyboardInterrupt:
+        _keep_earlier_entries(index, docs, out)
+    finally:
+        bar.close()
+    from ..output import _write_atomically
+    text = json.dumps(jsonable(index), indent=1, allow_nan=False) + "\n"
+    _write_atomically(out / "index.json", lambda f: f.write(text.encode()))
+    readme = gallery(index, docs)
+    _write_atomically(out / "README.md", lambda f: f.write(readme.encode()))
     if progress:
         for name, s in seconds.items():
             print(f"  {name:<11} {s:7.1f} s", file=sys.stderr)
@@ -217,6 +221,55 @@ def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: b
               file=sys.stderr)
     index["seconds"] = seconds
     return index
+
+
+def _run_staged(fm: FigureModule, fn, out: Path, quick: bool, seed: int):
+    """Run one module into ``out/.<name>.partial``, then rename its files into ``out``
+    (each rename atomic): an interruption leaves the module's earlier files untouched.
+    Returns (result, files relative to ``out``)."""
+    stage = out / f".{fm.name}.partial"
+    shutil.rmtree(stage, ignore_errors=True)
+    stage.mkdir(parents=True)
+    try:
+        result = fn(stage, quick=quick, seed=seed)
+        if isinstance(result, (list, tuple)):       # a module that returns only its files
+            result = {"files": list(result), "data": {}}
+        for path in sorted(p for p in stage.rglob("*") if p.is_file()):
+            dest = out / path.relative_to(stage)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(path, dest)
+        files = []
+        for f in result.get("files", []):
+            p = Path(f).absolute()
+            try:
+                files.append(str(p.relative_to(stage.absolute())))
+            except ValueError:
+                try:
+                    files.append(str(p.resolve().relative_to(out.resolve())))
+                except ValueError:
+                    files.append(str(p))
+        return result, files
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _keep_earlier_entries(index: dict, docs: dict, out: Path):
+    """After Ctrl-C: mark the index interrupted, and keep the earlier run's entries (its
+    files are still in place) for the modules this run did not finish."""
+    index["interrupted"] = sorted(index["figures"])
+    try:
+        earlier = json.loads((out / "index.json").read_text())
+    except (OSError, ValueError):
+        earlier = {}
+    for fm in FIGURES:
+        if fm.name in index["figures"] or fm.name in index["skipped"]:
+            continue
+        entry = (earlier.get("figures") or {}).get(fm.name)
+        if entry is not None:
+            index["figures"][fm.name] = entry
+            docs.setdefault(fm.name, {**CAPTIONS, "__doc__": fm.point})
+        else:
+            index["skipped"][fm.name] = "interrupted (Ctrl-C) before it was written"
 
 
 def gallery(index: dict, docs: dict) -> str:
@@ -247,6 +300,12 @@ def run_cli(args) -> int:
     if args.out is None:
         args.out = "figures-quick" if args.quick else "figures"
     index = write_all(args.out, quick=args.quick, seed=args.seed, progress=True)
+    if "interrupted" in index:
+        done = index["interrupted"]
+        print(f"flatland: interrupted; {len(done)} of {len(FIGURES)} figure modules written "
+              f"({', '.join(done) or 'none'}), the others as they were; "
+              f"{Path(args.out) / 'index.json'} says which", file=sys.stderr)
+        return 130
     n = sum(len(v["files"]) for v in index["figures"].values())
     print(f"wrote {n} figures, {Path(args.out) / 'index.json'} and {Path(args.out) / 'README.md'}")
     for name, why in index["skipped"].items():
