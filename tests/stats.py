@@ -8,8 +8,11 @@ Z_MAX = 4.0      # |mean − ref| < 4σ for an image mean
 P_MIN = 1e-4     # per-pixel χ² of the z-scores
 
 
-def assert_image_matches(image, stderr, reference, where=""):
-    """An image against a reference: its mean within 4σ, and a per-pixel χ².
+def assert_image_matches(image, stderr, reference, where="", reference_err=0.0):
+    """An image against a reference: its mean within 4σ, and a per-pixel χ²; σ combines
+    the image's standard error with the reference's own error (quadrature), which
+    matters where an estimate is deterministic to rounding (its standard error is then
+    ~1e-16 of it, kernels/moments.py).
 
     σ of the mean comes from the per-pixel standard errors (for light tracing this
     overestimates it: one light path lands in one pixel, so pixels are negatively
@@ -18,6 +21,8 @@ def assert_image_matches(image, stderr, reference, where=""):
     exact) must equal the reference to rounding.
     """
     reference = np.broadcast_to(np.asarray(reference, dtype=float), image.shape)
+    stderr = np.sqrt(np.asarray(stderr, dtype=float) ** 2
+                     + np.broadcast_to(np.asarray(reference_err, dtype=float), image.shape) ** 2)
     assert np.all(np.isfinite(image)) and np.all(np.isfinite(stderr)), f"{where}: non-finite values"
     P = len(image)
     z_mean = z_score(image.mean(), reference.mean(), np.sqrt((stderr ** 2).sum()) / P)
@@ -31,7 +36,7 @@ def assert_image_matches(image, stderr, reference, where=""):
         assert p > P_MIN, f"{where}: per-pixel χ² = {chi2:.1f} on {varied.sum()} pixels, p = {p:.2g}"
 
 
-def assert_techniques_match(result, reference, label="", unable=()):
+def assert_techniques_match(result, reference, label="", unable=(), reference_err=0.0):
     """Every technique that can sample matches ``reference`` [P]; the others are exactly 0.
 
     ``unable`` lists techniques s that the scene as a whole allows but that cannot
@@ -43,4 +48,5 @@ def assert_techniques_match(result, reference, label="", unable=()):
         if not result.can_sample[i] or s in unable:
             assert not result.unweighted[i].any(), f"{where}: cannot sample but image is non-zero"
             continue
-        assert_image_matches(result.unweighted[i], result.unweighted_stderr[i], reference, where)
+        assert_image_matches(result.unweighted[i], result.unweighted_stderr[i], reference, where,
+                             reference_err)

@@ -55,7 +55,7 @@ def test_combined_image_matches_quadrature(name, mis, independent):
     b = render_bpt(scene, 1, 3, spp=3000, seed=5, mis=mis, independent=independent)
     for r in b.lengths:
         ref, err = quadrature_image_with_error(scene, r.length, unsampleable=False)
-        assert_image_matches(r.image, r.image_stderr, ref, f"{name} {mis} k={r.length}")
+        assert_image_matches(r.image, r.image_stderr, ref, f"{name} {mis} k={r.length}", err)
 
 
 def test_balance_heuristic_is_within_veach_bound_of_the_best_technique():
@@ -92,8 +92,8 @@ def test_a_subset_of_techniques_is_still_unbiased(techniques):
     scene = REFERENCE_SCENES["light_two_walls"]
     b = render_bpt(scene, 1, 3, spp=3000, seed=8, techniques=techniques)
     for r in b.lengths:
-        ref, _ = quadrature_image_with_error(scene, r.length, unsampleable=False)
-        assert_image_matches(r.image, r.image_stderr, ref, f"subset k={r.length}")
+        ref, err = quadrature_image_with_error(scene, r.length, unsampleable=False)
+        assert_image_matches(r.image, r.image_stderr, ref, f"subset k={r.length}", err)
         # the disabled techniques contribute nothing
         off = ~r.can_sample
         assert not r.weighted[off].any() and not r.unweighted[off].any()

@@ -32,6 +32,6 @@ def test_every_technique_matches_quadrature(name):
     for r in results:
         ref, err = quadrature_image_with_error(scene, r.length, unsampleable=False)
         assert err.max() < 1e-6 * max(1.0, abs(ref).max())
-        assert_techniques_match(r, ref, name, unable=unable.get(r.length, ()))
+        assert_techniques_match(r, ref, name, unable=unable.get(r.length, ()), reference_err=err)
     # the references are not all zero: the test compares something
     assert any(quadrature_image_with_error(scene, k, unsampleable=False)[0].any() for k in (1, 2, 3))
