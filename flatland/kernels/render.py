@@ -11,7 +11,8 @@ A *unit* is one pixel sample (pixel j, index i).  Two ways of sampling:
 
 * reuse (bidirectional path tracing as usually implemented): the unit traces one
   camera sub-path through j and one light sub-path, and every technique (k, s) is
-  evaluated on that pair;
+  evaluated on that pair; each sub-path only as long as the enabled techniques need
+  (:func:`subpath_lengths`: a path tracer traces no light sub-path beyond y_0);
 * independent: every technique (k, s) of the unit traces its own camera sub-path
   of t vertices and light sub-path of s vertices, from its own random stream.
 
@@ -251,6 +252,24 @@ def _touch(mark, pixels, n, pix):
     return n
 
 
+@numba.njit(cache=True)
+def subpath_lengths(enabled, kmin, kmax):
+    """(camera, light) sub-path vertices that the enabled techniques of lengths kmin … kmax
+    use: t and s at most (at least 1 each: z_0 and y_0).  With every technique both are
+    k_max + 1; a path tracer (s ≤ 1) traces only y_0, the light point of next-event
+    estimation, and light tracing (t ≤ 1) only z_0.  A light sub-path is drawn after the
+    camera sub-path from the same stream, so cutting the light sub-path leaves every
+    number the camera sub-path and y_0 use as it was; cutting the camera sub-path shifts
+    the light sub-path's numbers (another sample, as good)."""
+    max_s, max_t = 1, 1
+    for k in range(kmin, kmax + 1):
+        for s in range(k + 2):
+            if enabled[k, s]:
+                max_s = max(max_s, s)
+                max_t = max(max_t, k + 1 - s)
+    return max_t, max_s
+
+
 @numba.njit(cache=True, nogil=True)
 def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, independent,
                   enabled, sync, published, pool_free, pool_splat, pool_image, pool_pixels,
@@ -263,6 +282,7 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     S = kmax + 2
     maxv = kmax + 1
     sdr = scene_ref(sd)
+    n_cam, n_light = subpath_lengths(enabled, kmin, kmax)
     sub_owned = subpath_buffers(maxv)
     mis_owned = mis_buffers(S)
     Lf, Li, Cf, Ci, lf, li, no_lf, no_li = borrow(sub_owned)
@@ -312,8 +332,8 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                 nL = 0
                 if not independent:
                     seed_stream(state, seed, j, unit)
-                    nC = camera_subpath(sdr, j, state, maxv, Cf, Ci, no_lf, no_li)
-                    nL = light_subpath(sdr, state, maxv, Lf, Li, lf, li)
+                    nC = camera_subpath(sdr, j, state, n_cam, Cf, Ci, no_lf, no_li)
+                    nL = light_subpath(sdr, state, n_light, Lf, Li, lf, li)
                 A[:] = 0.0
                 n_spl = 0
                 for k in range(kmin, kmax + 1):
