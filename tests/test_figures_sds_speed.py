@@ -109,4 +109,17 @@ def test_equal_time_pt_spp_is_measured(small_cornell):
     # its value (speed figures belong in benchmarks; on a loaded machine it varies)
     assert math.isfinite(eq["pt_spp"]) and eq["pt_spp"] >= 1
     assert eq["pt_seconds"] > 0 and eq["bpt_seconds"] > 0
+    # matched means CPU times within 5 %; the ratio is what was measured
+    assert eq["matched"] == (abs(eq["pt_seconds"] / eq["bpt_seconds"] - 1) <= 0.05)
+    assert eq["time_ratio"] == eq["pt_seconds"] / eq["bpt_seconds"]
     assert all(math.isfinite(eq[k]) for k in ("bpt_rmse", "pt_rmse", "bpt_power_rmse"))
+
+
+def test_no_winner_is_named_when_the_times_were_not_matched():
+    eq = dict(bpt_rmse=0.01, pt_rmse=0.03, time_ratio=0.71, matched=False)
+    msg, _ = speed.verdict(eq)
+    assert msg.startswith("no verdict") and "0.71" in msg and "wins" not in msg
+    eq["matched"], eq["time_ratio"] = True, 1.03
+    assert speed.verdict(eq)[0].startswith("BPT wins")
+    eq["pt_rmse"] = 0.011
+    assert speed.verdict(eq)[0].startswith("a draw")

@@ -146,6 +146,17 @@ def warm_up():
     render_bpt(sc, 1, 3, spp=1, seed=0, mis="power")
 
 
+def cpu_timed(fn, repeats: int = 1):
+    """(result, best CPU seconds, best wall seconds) of ``repeats`` calls of fn()."""
+    cpu, wall, out = [], [], None
+    for _ in range(max(1, repeats)):
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = fn()
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+    return out, min(cpu), min(wall)
+
+
 def timed(fn, repeats: int = 1):
     """(result, best seconds, every seconds) of ``repeats`` calls of fn()."""
     times, out = [], None
@@ -330,52 +341,55 @@ def _convergence_rows(cfg: dict, ref, measured) -> dict:
                 spp_to_1pct=by_n["x_at_target"] if converges else float("inf"))
 
 
-def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = MAX_LENGTH) -> dict:
-    """BPT at 25 spp and path tracing (s ≤ 1) at the spp that costs the same time.
+#: equal time means CPU times within this fraction of each other; otherwise no winner is named
+EQUAL_TIME_TOLERANCE = 0.05
 
-    The PT spp is measured: PT is timed at the ``probes`` spp, a line t = a + b·spp is
+
+def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = MAX_LENGTH) -> dict:
+    """BPT at 25 spp and path tracing (s ≤ 1) at the spp that costs the same CPU time.
+
+    Time is CPU time (time.process_time, one thread: what the render itself spends,
+    which other work on the machine does not inflate as it does wall-clock time).  The
+    PT spp is measured: PT is timed at the ``probes`` spp, a line t = a + b·spp is
     fitted, the spp whose predicted time equals BPT's is rendered and timed, and the
     line is refitted through the measured points nearest BPT's time until the two
-    times agree within 5 %.  Every timing is the best of ``repeats``, and BPT is timed
-    again beside each PT timing (interleaved, so that other work on the machine slows
-    both alike); BPT's time is the best of all its timings.  Also timed: the light
-    sub-paths that PT traces but never uses beyond y₀ (the renderer traces both
-    sub-paths for every sample; ``independent=True`` with only the t = 0 technique of
-    length K traces exactly those light sub-paths and nothing else).
+    times agree within 5 % (EQUAL_TIME_TOLERANCE; ``matched`` says whether they did).
+    Every timing is the best of ``repeats``, and BPT is timed again beside each PT
+    timing (interleaved, so that a spell of other work slows both alike); BPT's time
+    is the best of all its timings.  The path tracer traces no light sub-path beyond
+    its light point y₀ (kernels/render.py ``subpath_lengths``).
     """
     from ..integrators.bpt import render_bpt
     run = lambda spp, tech=None, mis="balance", ind=False: render_bpt(
         scene, 1, K, spp=int(spp), seed=seed, mis=mis, compiled=sd, techniques=tech,
         independent=ind)
-    bpt_times, bpt_cpu, pt_cpu = [], [], {}
+    bpt_cpu, bpt_wall, pt_wall = [], [], {}
     results = {}
 
     def time_pair(spp, tech="pt"):
-        """Best-of-repeats time of PT at spp, interleaved with BPT at 25 spp."""
+        """Best-of-repeats CPU time of PT at spp, interleaved with BPT at 25 spp."""
         best = np.inf
         for _ in range(repeats):
-            c0 = time.process_time()
-            b, tb, _ = timed(lambda: run(BPT_SPP))
-            bpt_cpu.append(time.process_time() - c0)
-            bpt_times.append(tb)
+            b, cb, wb = cpu_timed(lambda: run(BPT_SPP))
+            bpt_cpu.append(cb)
+            bpt_wall.append(wb)
             results["bpt"] = b
-            c0 = time.process_time()
-            r, tp, _ = timed(lambda: run(spp, tech))
-            pt_cpu[spp] = min(pt_cpu.get(spp, np.inf), time.process_time() - c0)
-            best = min(best, tp)
+            r, cp, wp = cpu_timed(lambda: run(spp, tech))
+            best = min(best, cp)
+            pt_wall[spp] = min(pt_wall.get(spp, np.inf), wp)
             results[("pt", spp)] = r
         return best
 
     probes = [int(n) for n in probes]
     probe_t = [time_pair(n) for n in probes]
-    t_bpt = min(bpt_times)
+    t_bpt = min(bpt_cpu)
     b, a = np.polyfit(np.asarray(probes, float), np.asarray(probe_t), 1)
     spp_pt = max(1, int(round((t_bpt - a) / b))) if b > 0 else probes[-1]
     tried = {}
-    for _ in range(4):
+    for _ in range(5):
         tried[spp_pt] = time_pair(spp_pt)
-        t_bpt = min(bpt_times)
-        if abs(tried[spp_pt] / t_bpt - 1) <= 0.05:
+        t_bpt = min(bpt_cpu)
+        if abs(tried[spp_pt] / t_bpt - 1) <= EQUAL_TIME_TOLERANCE:
             break
         pts = sorted(list(zip(probes, probe_t)) + list(tried.items()),
                      key=lambda q: abs(q[1] - t_bpt))[:3]
@@ -384,12 +398,12 @@ def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = 
         if nxt in tried:
             break
         spp_pt = nxt
-    t_bpt = min(bpt_times)
+    t_bpt = min(bpt_cpu)
     spp_pt = min(tried, key=lambda n: abs(tried[n] - t_bpt))
     t_pt = tried[spp_pt]
+    matched = abs(t_pt / t_bpt - 1) <= EQUAL_TIME_TOLERANCE
     bpt, pt = results["bpt"], results[("pt", spp_pt)]
-    _, t_light, _ = timed(lambda: run(spp_pt, lambda k, s: k == K and s == K + 1, ind=True), repeats)
-    bpt_power, t_power, _ = timed(lambda: run(BPT_SPP, mis="power"), repeats)
+    bpt_power, t_power, _ = cpu_timed(lambda: run(BPT_SPP, mis="power"), repeats)
     R = ref.image
     # the RMSEs of single renders are noisy: average their squares over a few seeds
     per_seed = dict(bpt=[rel_rmse(bpt.image, R)], pt=[rel_rmse(pt.image, R)],
@@ -402,20 +416,18 @@ def equal_time(scene: Scene, sd, ref, seed: int, repeats: int, probes, K: int = 
         per_seed["pt"].append(rel_rmse(one(spp_pt, "pt"), R))
         per_seed["bpt_power"].append(rel_rmse(one(BPT_SPP, mis="power"), R))
     rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in per_seed.items()}
-    frac = t_light / t_pt if t_pt > 0 else 0.0
-    return dict(bpt_spp=BPT_SPP, bpt_seconds=t_bpt, bpt_seconds_all=bpt_times,
+    return dict(bpt_spp=BPT_SPP, bpt_seconds=t_bpt, bpt_seconds_all=bpt_cpu,
                 pt_probe_spp=probes, pt_probe_seconds=probe_t,
                 pt_fit_intercept=float(a), pt_fit_slope=float(b),
                 pt_spp=spp_pt, pt_seconds=t_pt, pt_tried={int(n): v for n, v in tried.items()},
-                time_ratio=t_pt / t_bpt, bpt_rmse=rms["bpt"], pt_rmse=rms["pt"],
+                time_ratio=t_pt / t_bpt, matched=bool(matched),
+                bpt_rmse=rms["bpt"], pt_rmse=rms["pt"],
                 bpt_power_rmse=rms["bpt_power"], rmse_seeds=per_seed,
                 rmse_first_seed=dict(bpt=per_seed["bpt"][0], pt=per_seed["pt"][0]),
                 bpt_power_seconds=t_power,
-                pt_unused_light_subpath_seconds=t_light, pt_unused_share=frac,
-                pt_spp_without_unused=int(round(spp_pt / (1 - frac))) if frac < 1 else None,
                 load_average=list(os.getloadavg()),
-                cpu_seconds=dict(bpt=min(bpt_cpu), pt=pt_cpu[spp_pt],
-                                 ratio=pt_cpu[spp_pt] / min(bpt_cpu)),
+                wall_seconds=dict(bpt=min(bpt_wall), pt=pt_wall[spp_pt],
+                                  ratio=pt_wall[spp_pt] / min(bpt_wall)),
                 images=dict(bpt=bpt.image, pt=pt.image, reference=R,
                             bpt_stderr=bpt.image_stderr, pt_stderr=pt.image_stderr))
 
@@ -581,19 +593,15 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
            "at the spp that takes as long (measured)", font=font(26, bold=True), fill=INK)
     txt = (f"As in the course (Veach: BPT 25 spp, PT 56 spp).  PT = next-event path tracing "
            f"(s ≤ 1, balance heuristic), BPT = every technique (balance), lengths 1 … "
-           f"{MAX_LENGTH}.  The PT spp is found by timing PT at a few spp, fitting a line and "
-           f"rendering and timing at the predicted spp (best of {data['settings']['eq_repeats']} "
-           f"interleaved runs each, {data['timing_threads']} thread).  Strips share one exposure "
-           f"per scene; the curves are the same pixels as numbers.  Load average while "
-           f"measuring: {max(sc['equal_time']['load_average'][0] for sc in data['scenes'].values()):.1f} "
-           f"on {os.cpu_count()} cores (a busy machine makes wall-clock times uncertain: compare the "
-           f"CPU-time ratios).  PT traces a light sub-path per sample that it never uses beyond its "
-           f"first vertex (the renderer traces both sub-paths): that is "
-           f"{100 * min(sc['equal_time']['pt_unused_share'] for sc in data['scenes'].values()):.0f}–"
-           f"{100 * max(sc['equal_time']['pt_unused_share'] for sc in data['scenes'].values()):.0f} % "
-           f"of its time; a path tracer without it would take "
-           f"{', '.join(str(sc['equal_time']['pt_spp_without_unused']) for sc in data['scenes'].values())} "
-           f"spp here.")
+           f"{MAX_LENGTH}; PT traces no light sub-path beyond the light point of next-event "
+           f"estimation.  Time is CPU time, one thread: the PT spp is found by timing PT at a few "
+           f"spp, fitting a line and rendering and timing at the predicted spp (best of "
+           f"{data['settings']['eq_repeats']} runs each, interleaved with BPT's), until the two "
+           f"CPU times agree within {100 * EQUAL_TIME_TOLERANCE:.0f} %; where they do not, no "
+           f"winner is named.  Strips share one exposure per scene; the curves are the same pixels "
+           f"as numbers.  Load average while measuring: "
+           f"{max(sc['equal_time']['load_average'][0] for sc in data['scenes'].values()):.1f} "
+           f"on {os.cpu_count()} cores.")
     paragraph(d, (32, 56), txt, font(15), W - 64, fill=(70, 70, 70))
     strip_w = 3 * 128
     for bi, name in enumerate(names):
@@ -611,6 +619,20 @@ def equal_time_figure(data: dict, images: dict, size=(1700, None)) -> Image.Imag
     return img
 
 
+def verdict(eq: dict):
+    """(sentence, colour) of an equal-time comparison: a winner only if the CPU times
+    were matched within EQUAL_TIME_TOLERANCE, a draw if the RMSEs are within 25 %."""
+    winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
+    ratio = max(eq["bpt_rmse"], eq["pt_rmse"]) / min(eq["bpt_rmse"], eq["pt_rmse"])
+    if not eq.get("matched", False):
+        return (f"no verdict: the CPU times could not be matched (PT / BPT = {eq['time_ratio']:.2f}, "
+                f"beyond ±{100 * EQUAL_TIME_TOLERANCE:.0f} %)", WARN)
+    if ratio < 1.25:
+        return f"a draw: RMSEs within {100 * (ratio - 1):.0f} % of each other", INK
+    return (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
+            f"less time to the same error", GOOD if winner == "BPT" else WARN)
+
+
 def _equal_time_block(img, d, sc: dict, im: dict, y0: int, W: int, strip_w: int, block_h: int):
     """One scene of the equal-time figure: strips, the verdict, and the 1D plot."""
     eq = sc["equal_time"]
@@ -620,10 +642,10 @@ def _equal_time_block(img, d, sc: dict, im: dict, y0: int, W: int, strip_w: int,
     d.text((32, y0), sc["title"], font=font(20, bold=True), fill=INK)
     rows = [("reference", im["reference"], f"{sc['reference']['spp']} spp BPT"),
             (f"BPT, {eq['bpt_spp']} spp", im["bpt"],
-             f"{1000 * eq['bpt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['bpt']:.1f} % "
+             f"{1000 * eq['bpt_seconds']:.1f} ms CPU, RMSE {100 * eq['rmse_first_seed']['bpt']:.1f} % "
              f"(over {EQ_SEEDS} seeds: {100 * eq['bpt_rmse']:.1f} %)"),
             (f"PT, {eq['pt_spp']} spp", im["pt"],
-             f"{1000 * eq['pt_seconds']:.1f} ms, RMSE {100 * eq['rmse_first_seed']['pt']:.1f} % "
+             f"{1000 * eq['pt_seconds']:.1f} ms CPU, RMSE {100 * eq['rmse_first_seed']['pt']:.1f} % "
              f"(over {EQ_SEEDS} seeds: {100 * eq['pt_rmse']:.1f} %)")]
     for ri, (lab, vals, note) in enumerate(rows):
         y = y0 + 36 + ri * 58
@@ -631,20 +653,12 @@ def _equal_time_block(img, d, sc: dict, im: dict, y0: int, W: int, strip_w: int,
         img.paste(strip_image(vals, sw, 30, white), (170, y))
         d.rectangle((170, y, 170 + sw, y + 30), outline=(180, 180, 176))
         d.text((170, y + 33), note, font=font(13), fill=MUTED)
-    winner = "BPT" if eq["bpt_rmse"] < eq["pt_rmse"] else "PT"
-    ratio = max(eq["bpt_rmse"], eq["pt_rmse"]) / min(eq["bpt_rmse"], eq["pt_rmse"])
-    if ratio < 1.25:
-        msg = f"a draw: RMSEs within {100 * (ratio - 1):.0f} % of each other"
-        color = INK
-    else:
-        msg = (f"{winner} wins: {ratio:.2g}× lower RMSE at equal time, so ≈ {ratio ** 2:.2g}× "
-               f"less time to the same error")
-        color = GOOD if winner == "BPT" else WARN
+    msg, color = verdict(eq)
     yt = paragraph(d, (32, y0 + 36 + 3 * 58 + 2), msg, font(16, bold=True), 170 + sw - 32,
                    fill=color)
     paragraph(d, (32, yt + 2),
-              f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT time / BPT time = {eq['time_ratio']:.2f} "
-              f"(CPU time: {eq['cpu_seconds']['ratio']:.2f});  "
+              f"white = {white:.3g} W·m⁻¹·rad⁻¹;  PT CPU time / BPT CPU time = "
+              f"{eq['time_ratio']:.3f} (wall clock: {eq['wall_seconds']['ratio']:.2f});  "
               f"BPT with the power heuristic, {eq['bpt_spp']} spp: RMSE "
               f"{100 * eq['bpt_power_rmse']:.1f} %", font(13), 170 + sw - 32, fill=MUTED)
     img.paste(_equal_time_plot(im, eq, (W - (170 + sw + 60), block_h - 20)), (170 + sw + 40, y0 + 4))
@@ -757,8 +771,9 @@ def table_figure(data: dict) -> Image.Image:
             y += row_h
         y += 20
     eqs = [(data["scenes"][n]["title"], data["scenes"][n]["equal_time"]) for n in names]
-    lines = [f"{t}: BPT {e['bpt_spp']} spp ≡ PT {e['pt_spp']} spp in time "
-             f"(RMSE {100 * e['bpt_rmse']:.1f} % vs {100 * e['pt_rmse']:.1f} %)" for t, e in eqs]
+    lines = [f"{t}: BPT {e['bpt_spp']} spp ≡ PT {e['pt_spp']} spp in CPU time "
+             f"({'' if e['matched'] else 'not matched: '}PT / BPT = {e['time_ratio']:.2f}; "
+             f"RMSE {100 * e['bpt_rmse']:.1f} % vs {100 * e['pt_rmse']:.1f} %)" for t, e in eqs]
     y = paragraph(d, (32, y), "Equal time (speed_equal_time.png):  " + ";  ".join(lines) + ".",
                   font(15), W - 64, fill=(60, 60, 60))
     return img
