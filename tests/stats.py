@@ -8,11 +8,19 @@ Z_MAX = 4.0      # |mean − ref| < 4σ for an image mean
 P_MIN = 1e-4     # per-pixel χ² of the z-scores
 
 
-def assert_image_matches(image, stderr, reference, where="", reference_err=0.0):
+#: the unit roundoff of float64
+UNIT_ROUNDOFF = 2.0 ** -53
+
+
+def assert_image_matches(image, stderr, reference, where="", reference_err=0.0, samples=None):
     """An image against a reference: its mean within 4σ, and a per-pixel χ²; σ combines
     the image's standard error with the reference's own error (quadrature), which
     matters where an estimate is deterministic to rounding (its standard error is then
-    ~1e-16 of it, kernels/moments.py).
+    ~1e-16 of it, kernels/moments.py).  With ``samples`` (the most samples summed into a
+    pixel), the difference is first reduced by the worst-case rounding error of a
+    float64 sum of that many terms of one sign, (n − 1)·u·|reference| (Higham,
+    *Accuracy and Stability of Numerical Algorithms*, §4.2): a deterministic estimate
+    is exact only to that, which its standard error cannot show.
 
     σ of the mean comes from the per-pixel standard errors (for light tracing this
     overestimates it: one light path lands in one pixel, so pixels are negatively
@@ -25,6 +33,9 @@ def assert_image_matches(image, stderr, reference, where="", reference_err=0.0):
                      + np.broadcast_to(np.asarray(reference_err, dtype=float), image.shape) ** 2)
     assert np.all(np.isfinite(image)) and np.all(np.isfinite(stderr)), f"{where}: non-finite values"
     P = len(image)
+    if samples is not None:
+        bound = max(int(samples) - 1, 0) * UNIT_ROUNDOFF * np.abs(reference)
+        image = reference + np.sign(image - reference) * np.maximum(np.abs(image - reference) - bound, 0.0)
     z_mean = z_score(image.mean(), reference.mean(), np.sqrt((stderr ** 2).sum()) / P)
     assert abs(z_mean) < Z_MAX, f"{where}: mean {image.mean():.6g} vs {reference.mean():.6g}, z = {z_mean:.2f}"
     z = z_score(image, reference, stderr)
@@ -49,4 +60,4 @@ def assert_techniques_match(result, reference, label="", unable=(), reference_er
             assert not result.unweighted[i].any(), f"{where}: cannot sample but image is non-zero"
             continue
         assert_image_matches(result.unweighted[i], result.unweighted_stderr[i], reference, where,
-                             reference_err)
+                             reference_err, samples=result.samples[i])

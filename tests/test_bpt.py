@@ -34,11 +34,13 @@ def test_combined_image_matches_the_furnace(name, mis, independent):
     b = render_bpt(scene, 1, 5, spp=800, seed=21, mis=mis, independent=independent)
     for r in b.lengths:
         where = f"{name} {mis} {'independent' if independent else 'reuse'} k={r.length}"
-        assert_image_matches(r.image, r.image_stderr, _furnace_ref(scene, r.length), where)
+        assert_image_matches(r.image, r.image_stderr, _furnace_ref(scene, r.length), where,
+                             samples=r.samples.max())
         # the weighted technique images add up to the combined image
         assert np.allclose(r.weighted.sum(axis=0), r.image, rtol=1e-12, atol=1e-15)
     total = sum(_furnace_ref(scene, k) for k in range(1, 6))
-    assert_image_matches(b.image, b.image_stderr, total, f"{name} {mis} all lengths")
+    assert_image_matches(b.image, b.image_stderr, total, f"{name} {mis} all lengths",
+                         samples=b.lengths[0].samples.max())
     assert np.allclose(sum(r.image for r in b.lengths), b.image, rtol=1e-12)
 
 

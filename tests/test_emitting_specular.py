@@ -46,4 +46,4 @@ def test_combined_image_of_the_specular_furnace(mis, independent):
     result = render_bpt(specular_furnace(), 1, 5, spp=4000, seed=2, mis=mis, independent=independent)
     for r in result.lengths:
         assert_image_matches(r.image, r.image_stderr, furnace_value(RHO, LE, r.length),
-                             f"specular furnace {mis} k={r.length}")
+                             f"specular furnace {mis} k={r.length}", samples=r.samples.max())
