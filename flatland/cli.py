@@ -103,6 +103,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _budget_arguments(p):
+    p.add_argument("--sampler", default="independent", choices=["independent", "sobol"],
+                   help="independent random numbers (default) or Owen-scrambled Sobol' points "
+                        "per pixel, with error bars from --replicas independent scrambles")
+    p.add_argument("--replicas", type=int, default=None,
+                   help="replicas of a --sampler sobol render, default 8 (spp is split among them)")
     p.add_argument("--seconds", type=float, default=None, metavar="T",
                    help="render for T seconds (warm; whole passes) instead of a fixed spp")
     p.add_argument("--until", default=None, metavar="E",
@@ -124,7 +129,11 @@ def _budget(args) -> dict:
 
 
 def _stopped(result_spp: int, stopped_by: str, args) -> str:
-    """How the render ended, for the summary line (with --seconds/--until)."""
+    """How the render ended, for the summary line (with --seconds/--until), and its sampler."""
+    if args.sampler != "independent":
+        from .integrators.sampler import DEFAULT_REPLICAS
+        R = args.replicas or DEFAULT_REPLICAS
+        return f"{result_spp} spp ({args.sampler} sampler, {R} replicas of {result_spp // R})"
     if args.seconds is None and args.until is None:
         return f"{result_spp} spp"
     why = {"seconds": f"the {args.seconds} s budget", "until": f"relative error ≤ {args.until}",
@@ -233,7 +242,8 @@ def _bpt(args) -> int:
     with _Compiling(args.quiet):
         result = render_bpt(scene, args.min_length, args.max_length, args.spp, args.seed, args.mis,
                             args.beta, progress=not args.quiet, independent=args.independent,
-                            interruptible=True, **budget)
+                            interruptible=True, sampler=args.sampler, replicas=args.replicas,
+                            **budget)
     if args.out:
         save_bpt(result, args.out, scene.name)
     if not args.quiet:
@@ -291,7 +301,8 @@ def _render(args) -> int:
     with _Compiling(args.quiet):
         result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
                                    mis=args.mis, beta=args.beta, progress=not args.quiet,
-                                   interruptible=True, **budget)
+                                   interruptible=True, sampler=args.sampler,
+                                   replicas=args.replicas, **budget)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:
@@ -321,7 +332,7 @@ def _render(args) -> int:
 _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
           "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
           "technique": "--technique", "pixels": "--pixels", "seconds": "--seconds",
-          "until": "--until"}
+          "until": "--until", "sampler": "--sampler", "replicas": "--replicas"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -99,7 +99,8 @@ def save_bpt(result, path: str | Path, scene_name: str) -> Path:
                 "length_images": np.stack([r.image for r in result.lengths]),
                 "length_images_stderr": np.stack([r.image_stderr for r in result.lengths]),
                 "independent": result.independent, "seconds": result.seconds,
-                "spp": result.spp, "interrupted": result.interrupted, "stopped_by": result.stopped_by}
+                "spp": result.spp, "interrupted": result.interrupted, "stopped_by": result.stopped_by,
+                "sampler": result.sampler, "replicas": result.replicas}
         return _write_atomically(path, lambda f: np.savez_compressed(f, **data))
     strips = [Strip(f"k = {r.length}", r.image, _mean_note(r.image, r.image_stderr)) for r in result.lengths]
     strips.append(Strip("all lengths", result.image, _mean_note(result.image, result.image_stderr)))

@@ -77,13 +77,13 @@ from flatland.integrators.bpt import technique_mask
 from flatland.kernels import render as R
 sd = compile_scene(load_scene("cornell").with_camera(pixels=8))
 args = R.pass_arguments(sd, 1, 3, 2, 0, 1, 8, 0, 2.0, False, technique_mask(3), n_buffers=2)
-sync, pool_free = args[10], args[12]
+sync, pool_free = args[11], args[13]
 pool_free[:] = 0                 # every buffer is held by a thread that failed
 sync[R.ABORT] = 1
 R.render_chunks(*args)           # returns instead of waiting for a buffer
 assert sync[R.NEXT_CHUNK] == 0
 sync[R.MERGE_LOCK] = 1           # and the failed thread held the merge lock
-R.merge_published(*args[10:22], *args[25:29], args[3])
+R.merge_published(*args[11:23], *args[26:30], args[3])
 print("stopped")
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -12,6 +12,7 @@ Printed, never asserted (speed targets live here, not in tests):
   (ratio-based MIS is O(k) per technique, O(k²) for all of them);
 * the speed-up from one thread to all threads;
 * ``--seconds T`` against T, and the time and spp ``--until E`` takes (:mod:`.budget`);
+* the Sobol' sampler against the independent one at equal time (:mod:`.sampler`);
 * start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
   a warm run of ``flatland render cornell --length 4``, with peak memory, and the
   peak memory of a 512-pixel render.
@@ -194,7 +195,7 @@ def startup() -> dict:
 
 
 def run(quick: bool = False, progress: bool = True) -> dict:
-    from . import budget, raycast
+    from . import budget, raycast, sampler
     steps = [("raycast", lambda: raycast.run(quick)),
              ("techniques", lambda: technique_throughput(quick=quick,
                                                          lengths=(2, 4) if quick else (2, 4, 8, 16))),
@@ -202,6 +203,7 @@ def run(quick: bool = False, progress: bool = True) -> dict:
                                                        lengths=(2, 4, 8, 16) if quick else (2, 4, 8, 16, 32))),
              ("threads", lambda: thread_speedup(quick=quick)),
              ("budget", lambda: budget.run(quick)),
+             ("sampler", lambda: sampler.run(quick)),
              ("startup", startup)]
     results = {"machine": machine(), "quick": quick}
     for name, fn in steps:
@@ -245,6 +247,9 @@ def report(r: dict) -> str:
     if "budget" in r:
         from . import budget
         lines += [""] + budget.report(r["budget"])
+    if "sampler" in r:
+        from . import sampler
+        lines += [""] + sampler.report(r["sampler"])
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "

@@ -22,6 +22,7 @@ from ..kernels.moments import combine, combine_comoment, variance
 from ..kernels.technique import CAN_SAMPLE, NOT_ENABLED
 from ..technique import Technique, scene_obstacles, techniques_of_length
 from .progressive import StoppingRule, relative_error
+from .sampler import check_sampler, combine_replicas
 from ..scene import Scene, compile_scene
 
 #: pixel-samples per kernel call; a fixed constant so that the way a render is cut
@@ -110,6 +111,8 @@ class BPTImages:
     spp: int = 0                 # samples per pixel behind the images
     interrupted: bool = False    # stopped early by Ctrl-C (``interruptible`` renders only)
     stopped_by: str = "spp"      # what ended it: "spp", "seconds", "until" (or "interrupted")
+    sampler: str = "independent"  # or "sobol" (integrators/sampler.py), with its replicas
+    replicas: int = 0
 
     def by_length(self, k: int) -> TechniqueImages:
         return next(r for r in self.lengths if r.length == k)
@@ -147,7 +150,8 @@ def technique_mask(kmax: int, techniques=None) -> np.ndarray:
 
 def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
                beta: float = 2.0, independent: bool = False, progress: bool = False,
-               desc: str = "render", enabled=None, interruptible: bool = False, stop=None):
+               desc: str = "render", enabled=None, interruptible: bool = False, stop=None,
+               stream=None):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
     With ``interruptible``, Ctrl-C (KeyboardInterrupt) ends the render after the last
@@ -185,7 +189,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
         for offset, n in passes:
             tech, splat, own, image_splat, cross, bad = render_pass(
                 sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent,
-                enabled)
+                enabled, stream)
             if bad.sum():
                 raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                    "estimates; please report the scene and settings")
@@ -281,7 +285,7 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
                       beta: float = 2.0, progress: bool = False, compiled=None,
                       independent: bool = False, techniques=None,
                       interruptible: bool = False, seconds=None, until=None, max_spp=None,
-                      clock=None) -> TechniqueImages:
+                      clock=None, sampler: str = "independent", replicas=None) -> TechniqueImages:
     """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
@@ -297,12 +301,13 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     is then True, and ``spp`` says how many samples are behind the images).
     ``seconds``, ``until``, ``max_spp``, ``clock``: render to a budget or a target
     instead of ``spp`` (see :func:`render_bpt`; ``extra["stopped_by"]`` says which
-    ended it).  Returns a :class:`TechniqueImages`.
+    ended it).  ``sampler``, ``replicas``: see :func:`render_bpt`.
+    Returns a :class:`TechniqueImages`.
     """
     check_settings(length, spp, seed)
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
                       independent, techniques, interruptible, seconds, until, max_spp,
-                      clock).lengths[0]
+                      clock, sampler, replicas).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
@@ -316,7 +321,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
                mis: str = "balance", beta: float = 2.0, progress: bool = False, compiled=None,
                independent: bool = False, techniques=None,
                interruptible: bool = False, seconds=None, until=None, max_spp=None,
-               clock=None) -> BPTImages:
+               clock=None, sampler: str = "independent", replicas=None,
+               _stream=None) -> BPTImages:
     """Bidirectional path tracing of lengths min_length … max_length.
 
     With sub-path reuse (the default), one camera and one light sub-path per sample
@@ -334,12 +340,28 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     or ``max_spp`` samples per pixel; ``spp`` of the result says how many were taken
     and ``stopped_by`` which limit ended it.  ``clock`` replaces time.perf_counter
     (tests).  The result is that of a render of its spp, to rounding.
+
+    ``sampler="sobol"``: Owen-scrambled Sobol' points per pixel instead of independent
+    numbers, in ``replicas`` (default 8) independent scrambles of spp // replicas
+    samples each; standard errors from the replicas' spread (integrators/sampler.py).
     """
     check_settings(min_length, spp, seed, name="min_length")
     check_settings(max_length, spp, seed, name="max_length")
     if min_length > max_length:
         raise SceneError("min_length", f"minimum length {min_length} exceeds maximum {max_length}")
     heuristic = heuristic_code(mis, beta)
+    R = check_sampler(sampler, replicas, spp)
+    if R is not None:
+        if seconds is not None or until is not None:
+            raise SceneError("sampler", "--seconds and --until take the independent sampler (a "
+                             "sobol render's error comes from its replicas, known at the end)")
+        from ..kernels.rng import sobol_stream
+        sd = compiled if compiled is not None else compile_scene(scene)
+        runs = [render_bpt(scene, min_length, max_length, spp // R, seed, mis, beta, progress, sd,
+                           independent, techniques, _stream=sobol_stream(r)) for r in range(R)]
+        out = combine_replicas(runs)
+        out.sampler, out.replicas = "sobol", R
+        return out
     stop = None
     if seconds is not None or until is not None:
         if max_spp is not None:
@@ -351,7 +373,7 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     enabled = technique_mask(max_length, techniques)
     (tech, splat, own, image_splat, cross), done = run_passes(
         sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress,
-        enabled=enabled, interruptible=interruptible, stop=stop)
+        enabled=enabled, interruptible=interruptible, stop=stop, stream=_stream)
     took = time.perf_counter() - start
     if stop is None:
         interrupted, stopped_by = done < spp, "spp"

@@ -78,7 +78,7 @@ from numba.extending import intrinsic
 from .mis import mis_buffers, mis_weight
 from .moments import batch_m2, fold_zeros, reciprocals, shifted_m2, welford_m2, zeros_m2
 from .nrt import borrow, hold, scene_ref
-from .rng import seed_stream
+from .rng import begin_light, seed_sample
 from .subpath import camera_subpath, light_subpath, subpath_buffers
 from .technique import splats
 from .techniques import technique_contribution
@@ -272,7 +272,7 @@ def subpath_lengths(enabled, kmin, kmax):
 
 @numba.njit(cache=True, nogil=True)
 def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, independent,
-                  enabled, sync, published, pool_free, pool_splat, pool_image, pool_pixels,
+                  enabled, stream, sync, published, pool_free, pool_splat, pool_image, pool_pixels,
                   pool_count, pool_mark, pool_last_s, pool_last_i, pool_shift_s, pool_shift_i,
                   tech, own, cross, splat, image_splat, last_s, last_i, n_bad):
     """Render chunks until none is left (see :func:`render_pass` and the module docstring)."""
@@ -288,7 +288,7 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     Lf, Li, Cf, Ci, lf, li, no_lf, no_li = borrow(sub_owned)
     pf, pr, dl, logp, valid = borrow(mis_owned)
     en = borrow(enabled)
-    state_owned = np.zeros(1, dtype=np.uint64)
+    state_owned = stream.copy()   # the kind of random stream (kernels/rng.py)
     state = borrow(state_owned)
     # a pixel's sums and moments: techniques [4, Kn, S] (shifted data: Σv, Σ(v − k)²,
     # Σwv, Σ(wv − k')², with the shifts and the count of non-zero samples), own
@@ -331,8 +331,9 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                 nC = 0
                 nL = 0
                 if not independent:
-                    seed_stream(state, seed, j, unit)
+                    seed_sample(state, seed, j, unit)
                     nC = camera_subpath(sdr, j, state, n_cam, Cf, Ci, no_lf, no_li)
+                    begin_light(state)
                     nL = light_subpath(sdr, state, n_light, Lf, Li, lf, li)
                 A[:] = 0.0
                 n_spl = 0
@@ -345,8 +346,9 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                         t = k + 1 - s
                         if independent:
                             # this technique's own sub-paths: t camera and s light vertices
-                            seed_stream(state, seed, j + P * (1 + k * S + s), unit)
+                            seed_sample(state, seed, j + P * (1 + k * S + s), unit)
                             nC = camera_subpath(sdr, j, state, max(t, 1), Cf, Ci, no_lf, no_li)
+                            begin_light(state)
                             nL = light_subpath(sdr, state, max(s, 1), Lf, Li, lf, li) if s > 0 else 0
                         v, pix = technique_contribution(sdr, k, s, Lf, Li, nL, Cf, Ci, nC, lf, li, j)
                         if v == 0.0:
@@ -482,7 +484,7 @@ def _render_or_abort(args, sync):
 
 
 def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta, independent,
-                enabled):
+                enabled, stream=None):
     """Sums over samples sample_offset … sample_offset + spp − 1 of every pixel.
 
     ``enabled[k, s]`` selects the techniques to run (all, for bidirectional path
@@ -504,8 +506,8 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
     """
     n = max(1, min(_threads(), int(n_chunks)))
     args = pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
-                          independent, enabled, n_buffers=2 * n)
-    sync = args[10]
+                          independent, enabled, n_buffers=2 * n, stream=stream)
+    sync = args[11]
     if n == 1:
         render_chunks(*args)
     else:
@@ -529,7 +531,7 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
 
 
 def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
-                   independent, enabled, n_buffers):
+                   independent, enabled, n_buffers, stream=None):
     """The arguments of :func:`render_chunks` for one pass: the settings, the shared
     counters, a pool of min(n_buffers, n_chunks) splat buffers (sums, moments and the
     samples each holds) and zeroed sums."""
@@ -551,4 +553,4 @@ def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic
     # fixed argument types: one compiled signature whatever the caller passes
     return (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
             float(beta), bool(independent), np.ascontiguousarray(enabled, dtype=np.bool_),
-            sync, published, *pool, *sums)
+            np.zeros(1, dtype=np.uint64) if stream is None else stream, sync, published, *pool, *sums)

@@ -25,7 +25,11 @@ on the state's type, so numba compiles each walk once per stream type and the
 SplitMix64 path has no branch on the kind of stream — its code, speed and results
 are those of a plain SplitMix64 call.  A new kind of stream (a low-discrepancy
 sequence, say) is a new array type (dtype, ndim) with its own case in the overload
-and its own seeding function; nothing in the walks changes.
+and its own seeding function; nothing in the walks changes.  The render driver's
+``sobol`` sampler is one: a ``uint64`` array of shape [1, 7] (kernels/sobol.py), seeded
+by :func:`seed_sample` and moved to the light sub-path's dimensions by
+:func:`begin_light`, both of which are plain SplitMix64 (``seed_stream``, nothing) for
+the default stream.
 
 A light sub-path and a camera sub-path draw from two *separate* streams (two
 vectors, or two rows of one ``[rows, 1 + n]`` array): technique (s, t) reads the
@@ -39,6 +43,8 @@ import numba
 import numpy as np
 from numba import types
 from numba.extending import overload
+
+from .sobol import DIMENSIONS, SOBOL_V, owen_sobol
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -90,7 +96,7 @@ def uniform(state):
     In Python this dispatches on the array's dtype; in numba, at compile time.
     """
     if state.dtype == np.uint64:
-        return splitmix_uniform(state)
+        return sobol_uniform(state) if state.ndim == 2 else splitmix_uniform(state)
     return primary_uniform(state)
 
 
@@ -100,6 +106,95 @@ def _stream_kind(state):
             return "splitmix"
         if state.dtype == types.float64:
             return "primary"
+    if isinstance(state, types.Array) and state.ndim == 2 and state.dtype == types.uint64:
+        return "sobol"
+    return None
+
+
+# ---- the Owen-scrambled Sobol' stream of the render driver's ``sobol`` sampler ----
+# A uint64 [1, SOBOL_WORDS] state: SplitMix64 state, sample index, the pixel's index
+# scramble, the next dimension, the dimension it stops at, the pixel's coordinate
+# scramble, the replica.  Dimensions 0 … CAMERA_DIMS − 1 go to the camera sub-path,
+# CAMERA_DIMS … DIMENSIONS − 1 to the light sub-path (``begin_light``); the numbers a
+# sub-path draws beyond its dimensions are SplitMix64 (kernels/sobol.py).
+SOBOL_WORDS = 7
+S_MIX, S_INDEX, S_SCRAMBLE, S_DIM, S_END, S_DIM_SCRAMBLE, S_REPLICA = range(7)
+CAMERA_DIMS = DIMENSIONS // 2
+_MASK32 = np.uint64(0xFFFFFFFF)
+
+
+def sobol_stream(replica: int) -> np.ndarray:
+    """A prototype ``sobol`` state for one replica (independent scrambles per replica)."""
+    st = np.zeros((1, SOBOL_WORDS), dtype=np.uint64)
+    st[0, S_REPLICA] = np.uint64(replica)
+    return st
+
+
+@numba.njit(cache=True)
+def sobol_uniform(st):
+    """Next number of a ``sobol`` state: its pixel's scrambled Sobol' coordinate while
+    dimensions last, then SplitMix64."""
+    d = st[0, S_DIM]
+    if d < st[0, S_END]:
+        st[0, S_DIM] = d + np.uint64(1)
+        return owen_sobol(SOBOL_V, st[0, S_INDEX], int(d), st[0, S_SCRAMBLE],
+                          mix64(st[0, S_DIM_SCRAMBLE] ^ (d + _GOLDEN)) & _MASK32)
+    st[0, S_MIX] = st[0, S_MIX] + _GOLDEN
+    return float(mix64(st[0, S_MIX]) >> _S11) * _INV53
+
+
+@numba.njit(cache=True)
+def seed_sobol(st, seed, a, b):
+    """Sample b of pixel (task) a: Sobol' point b of the sequence scrambled for (seed,
+    replica, a); its SplitMix64 tail seeded as :func:`seed_stream` seeds."""
+    h = mix64(np.uint64(seed) + _GOLDEN)
+    ha = mix64(h ^ (np.uint64(a) + _GOLDEN))
+    st[0, S_MIX] = mix64(ha ^ (np.uint64(b) + _GOLDEN))
+    hr = mix64(ha ^ mix64(st[0, S_REPLICA] + np.uint64(0x632BE59BD9B4E019)))
+    st[0, S_INDEX] = np.uint64(b)
+    st[0, S_SCRAMBLE] = hr & _MASK32
+    st[0, S_DIM_SCRAMBLE] = mix64(hr + _GOLDEN)
+    st[0, S_DIM] = 0
+    st[0, S_END] = CAMERA_DIMS
+
+
+def seed_sample(state, seed, a, b):
+    """Start the stream of sample b of task a (a pixel) whatever its kind: SplitMix64
+    (:func:`seed_stream`) or ``sobol`` (:func:`seed_sobol`)."""
+    if state.ndim == 2:
+        return seed_sobol(state, seed, a, b)
+    return seed_stream(state, seed, a, b)
+
+
+@overload(seed_sample, jit_options={"cache": True})
+def _seed_sample_overload(state, seed, a, b):
+    kind = _stream_kind(state)
+    if kind == "splitmix":
+        return lambda state, seed, a, b: seed_stream(state, seed, a, b)
+    if kind == "sobol":
+        return lambda state, seed, a, b: seed_sobol(state, seed, a, b)
+    return None
+
+
+def begin_light(state):
+    """The light sub-path starts: a ``sobol`` stream moves to the light's dimensions
+    (nothing for SplitMix64, whose numbers simply continue)."""
+    if state.ndim == 2:
+        state[0, S_DIM] = CAMERA_DIMS
+        state[0, S_END] = DIMENSIONS
+
+
+@overload(begin_light, jit_options={"cache": True})
+def _begin_light_overload(state):
+    kind = _stream_kind(state)
+    if kind == "splitmix":
+        return lambda state: None
+
+    if kind == "sobol":
+        def impl(state):
+            state[0, S_DIM] = CAMERA_DIMS
+            state[0, S_END] = DIMENSIONS
+        return impl
     return None
 
 
@@ -110,6 +205,8 @@ def _uniform_overload(state):
         return lambda state: splitmix_uniform(state)
     if kind == "primary":
         return lambda state: primary_uniform(state)
+    if kind == "sobol":
+        return lambda state: sobol_uniform(state)
     return None
 
 
