@@ -1,6 +1,6 @@
 """The flatland command: bidirectional path sampling in the plane, technique by technique.
 
-    flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--quiet]
+    flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--classes] [--quiet]
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
     flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
     flatland scenes                      # list the built-in scenes
@@ -32,6 +32,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
     r.add_argument("--out", "-o", default=None, help="output file: .png (strips) or .npz (arrays)")
     _mis_arguments(r)
+    r.add_argument("--classes", action="store_true",
+                   help="split every image by path class (L D S E, …) and say which classes "
+                        "each technique cannot sample, and why")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
 
     b = sub.add_parser("bpt", help="bidirectional path tracing of every length up to a maximum")
@@ -247,7 +250,7 @@ def _render(args) -> int:
     with _Compiling(args.quiet):
         result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
                                    mis=args.mis, beta=args.beta, progress=not args.quiet,
-                                   interruptible=True)
+                                   interruptible=True, classes=args.classes)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:
@@ -262,8 +265,12 @@ def _render(args) -> int:
             tag = "" if result.can_sample[i] else f"   cannot sample: {result.why_not[i]}"
             label = Technique(result.length, int(s)).label
             print(f"  {label:26} {u.mean():12.6g} ± {eu:<8.2g} {w.mean():12.6g} ± {ew:<8.2g}{tag}")
+            missed = result.classes.summary(int(s)) if result.classes and result.can_sample[i] else None
+            if missed:
+                print(f"  {'':26} {missed}")
         err = (result.image_stderr ** 2).sum() ** 0.5 / P
         print(f"  {'combined':26} {result.image.mean():12.6g} ± {err:.2g}")
+        _print_classes(result, scene)
         if result.mis == "none":
             print("  (--mis none: every weight is 1, so the 'combined' sum counts each path once per "
                   "technique that can sample it; it is not an estimate of the image)")
@@ -272,10 +279,36 @@ def _render(args) -> int:
     return _interrupted(result.extra.get("interrupted", False), result.spp, args)
 
 
+def _print_classes(result, scene):
+    """The combined image's path classes and their shares (``--classes``), or, without
+    it, a hint where some technique may miss paths."""
+    import numpy as np
+
+    from .kernels.technique import CAN_SAMPLE
+    from .path_class import percent, scene_letters
+    c = result.classes
+    if c is None:
+        if "S" in scene_letters(scene):
+            print("  (mirrors or glass: a technique whose connection would touch them misses "
+                  "those paths, so the unweighted rows differ; --classes says which)")
+        return
+    share = c.shares()
+    order = np.argsort(-share)
+    print("  path classes of the combined image (Heckbert: L light, D diffuse, G glossy, "
+          "S mirror or glass, E eye):")
+    for i in order:
+        if share[i] <= 0:
+            continue
+        unable = [int(s) for s in result.s
+                  if result.can_sample[s] and c.obstacle[s, i] != CAN_SAMPLE]
+        note = f"   not s = {', '.join(map(str, unable))}" if unable else ""
+        print(f"    {c.names[i]:{2 * c.length + 3}} {percent(share[i]):>5}{note}")
+
+
 #: the parameters of the Python API that errors name, and the flags they come from here
 _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
           "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
-          "technique": "--technique", "pixels": "--pixels"}
+          "technique": "--technique", "pixels": "--pixels", "classes": "--classes"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,6 +19,8 @@ from PIL import Image
 
 from .figures.page import BACKGROUND
 from .figures.strips import Strip, auto_white, strip_figure
+from .kernels.technique import CAN_SAMPLE
+from .path_class import percent
 from .technique import Technique
 
 
@@ -26,14 +28,44 @@ def _mean_note(values, stderr):
     return f"mean {values.mean():.4g} ± {np.sqrt((stderr ** 2).sum()) / len(values):.2g}"
 
 
+def _missed_note(result, s: int) -> str:
+    """"; cannot sample L D S E, L S S E (74 % of the image)" for a result split by
+    path class, where technique s misses classes that carry light; else ""."""
+    c = result.classes
+    rows = [] if c is None else [r for r in c.cannot_sample(s) if r[2] > 0]
+    if not rows:
+        return ""
+    named = ", ".join(r[0] for r in rows[:2]) + (" …" if len(rows) > 2 else "")
+    return f"; cannot sample {named} ({percent(sum(r[2] for r in rows))} of the image)"
+
+
 def technique_strips(result, which: str = "unweighted") -> list[Strip]:
-    """One strip per technique of a :class:`~flatland.integrators.bpt.TechniqueImages`."""
+    """One strip per technique of a :class:`~flatland.integrators.bpt.TechniqueImages`
+    (with path classes, the note names the classes a technique cannot sample)."""
     out = []
     for i, s in enumerate(result.s):
         values = getattr(result, which)[i] if result.can_sample[i] else None
         err = getattr(result, which + "_stderr")[i]
-        note = result.why_not[i] if values is None else _mean_note(values, err)
+        note = result.why_not[i] if values is None else \
+            _mean_note(values, err) + _missed_note(result, int(s))
         out.append(Strip(Technique(result.length, int(s)).label, values, note))
+    return out
+
+
+def class_strips(result, limit: int = 10) -> list[Strip]:
+    """The combined image split by path class, the largest classes first (at most
+    ``limit``), each noted with its share and the techniques that cannot sample it."""
+    c = result.classes
+    share = c.shares()
+    out = []
+    for i in np.argsort(-share)[:limit]:
+        if share[i] <= 0:
+            break
+        # (a technique that samples nothing in the scene says so in its own strip)
+        unable = [int(s) for s in result.s
+                  if result.can_sample[s] and c.obstacle[s, i] != CAN_SAMPLE]
+        why = f"; s = {', '.join(map(str, unable))} cannot sample it" if unable else ""
+        out.append(Strip(c.names[i], c.image[i], f"{percent(share[i])} of the image{why}"))
     return out
 
 
@@ -59,6 +91,11 @@ def technique_figure(result) -> Image.Image:
             Strip("combined", result.image, _mean_note(result.image, result.image_stderr))],
             "MIS-weighted contributions; they sum to the combined image", white=white),
     ]
+    if result.classes is not None and len(result.classes.names):
+        panels.append(strip_figure(
+            class_strips(result), "the combined image by path class (L light, D diffuse, "
+            "G glossy, S mirror or glass, E eye)", white=white,
+            subtitle="each technique's own estimate misses the classes it cannot sample"))
     W = max(p.width for p in panels)
     H = sum(p.height for p in panels)
     img = Image.new("RGB", (W, H), BACKGROUND)

@@ -83,7 +83,7 @@ sync[R.ABORT] = 1
 R.render_chunks(*args)           # returns instead of waiting for a buffer
 assert sync[R.NEXT_CHUNK] == 0
 sync[R.MERGE_LOCK] = 1           # and the failed thread held the merge lock
-R.merge_published(*args[10:18], args[21], args[22])
+R.merge_published(*args[10:18], args[21], args[22], args[24])
 print("stopped")
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

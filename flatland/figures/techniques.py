@@ -37,6 +37,7 @@ from PIL import Image, ImageDraw
 
 from ..technique import Technique
 from ..errors import SceneError
+from ..path_class import percent
 from ..reference.contribution import measurement_contribution, path_numbers
 from ..reference.mis import direction_and_distance
 from ..scene import Scene, compile_scene
@@ -49,6 +50,9 @@ from .strips import NO_CONTRIBUTION, auto_white, colorbar, hatch_box, strip_imag
 MIS_LENGTH = 3
 #: the connection technique whose weight that figure follows (edge x_1 x_2)
 MIS_TECHNIQUE = 2
+
+#: the note under a cell naming the path classes its technique cannot sample
+MISSED = (150, 70, 40)
 
 HEURISTIC_NAMES = {"balance": "balance heuristic", "power": "power heuristic",
                    "max": "maximum heuristic", "uniform": "uniform weights",
@@ -478,10 +482,13 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     r0 = rows[0]
     sub = (f"Each cell is one technique (s light-sub-path vertices, t = k + 1 − s camera-sub-path "
            f"vertices) rendering the length-k light on its own: its unweighted image (upper strip) "
-           f"and its MIS weight per pixel ({heuristic_name(r0.mis, r0.beta)}, lower strip). Every "
-           f"technique is an unbiased estimate of the same row; each is good at different paths, "
-           f"and MIS keeps from each what it samples best. The weighted techniques add up to the "
-           f"bidirectional estimate on the right. A length-k path has k + 2 techniques.")
+           f"and its MIS weight per pixel ({heuristic_name(r0.mis, r0.beta)}, lower strip). Each "
+           f"technique is an unbiased estimate of the paths it can sample: every path of the row "
+           f"when all surfaces are diffuse or glossy, but a connection cannot touch a mirror or "
+           f"glass, so there it misses whole path classes (named under its cell, with their share "
+           f"of the row) and its row is darker. Each is good at different paths, and MIS keeps "
+           f"from each what it samples best. The weighted techniques add up to the bidirectional "
+           f"estimate on the right. A length-k path has k + 2 techniques.")
     y_head = 18 + 46 + len(wrap_text(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
     y_rows = y_head + 36
     H = y_rows + len(rows) * row_h + (head_h + strip_h + 30) + 96
@@ -543,6 +550,12 @@ def _table_row(img, draw, lay: _TableLayout, y: int, r, scene: Scene, white: flo
         else:
             note = "no light of this length"
         draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
+        missed = [] if r.classes is None else [m for m in r.classes.cannot_sample(int(s)) if m[2] > 0]
+        if missed:
+            names = ", ".join(m[0] for m in missed[:2]) + (" …" if len(missed) > 2 else "")
+            note = f"misses {percent(sum(m[2] for m in missed))}: {names}"
+            draw.text((x, yw + weight_h + 20), _fit(note, f_tiny, cell_w), font=f_tiny,
+                      fill=MISSED)
     x_comb = lay.x_comb
     draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
     img.paste(strip_image(r.image, cell_w, strip_h, white), (x_comb, ys))
@@ -924,6 +937,8 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     constructed paths (fixed seeds derived from ``seed``).  Returns the paths written.
     """
     from ..integrators.bpt import check_settings, heuristic_code, render_bpt
+    from ..kernels.render import _threads
+    from ..path_class import MAX_BYTES, ClassSums, scene_letters
 
     K = length if max_length is None else max_length
     check_settings(length, spp, seed)
@@ -936,7 +951,10 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     sd = compile_scene(scene)
 
     written = []
-    bpt = render_bpt(scene, 1, K, spp, seed, mis, beta, compiled=sd)
+    # split by path class where that fits in memory, to name what each technique misses
+    classes = ClassSums.bytes_needed(scene_letters(scene), 1, K, sd.cam_pixels, 2 * _threads()) \
+        <= MAX_BYTES
+    bpt = render_bpt(scene, 1, K, spp, seed, mis, beta, compiled=sd, classes=classes)
     p = out / "technique_table.png"
     technique_table(bpt, scene).save(p)
     written.append(p)

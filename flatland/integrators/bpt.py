@@ -40,7 +40,11 @@ class TechniqueImages:
     for t = 0, whose light sub-paths land in any pixel).
     ``can_sample[s]`` is False for techniques that cannot sample any path of this
     scene (s = 0 without an area light, t = 0 without a lens, a connection with no
-    non-delta surface to connect at): their images are exactly zero.
+    non-delta surface to connect at): their images are exactly zero.  A technique that
+    can sample the scene may still miss some of its paths (a connection cannot touch a
+    mirror): ``classes`` (a :class:`~flatland.path_class.PathClasses`, with
+    ``classes=True``) splits every image by path class and says which classes each
+    technique cannot sample.
     """
 
     scene: str
@@ -62,6 +66,7 @@ class TechniqueImages:
     beta: float
     seconds: float
     extra: dict = field(default_factory=dict)
+    classes: object = None
 
     @property
     def why_not(self) -> list:
@@ -88,7 +93,7 @@ class TechniqueImages:
                     image_stderr=self.image_stderr, can_sample=self.can_sample, obstacle=self.obstacle,
                     samples=self.samples, length=self.length, spp=self.spp, seed=self.seed,
                     scene=self.scene, mis=self.mis, beta=self.beta, seconds=self.seconds,
-                    **self.extra)
+                    **self.extra, **(self.classes.to_npz_dict() if self.classes else {}))
 
 
 @dataclass
@@ -143,11 +148,12 @@ def technique_mask(kmax: int, techniques=None) -> np.ndarray:
 
 def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
                beta: float = 2.0, independent: bool = False, progress: bool = False,
-               desc: str = "render", enabled=None, interruptible: bool = False):
+               desc: str = "render", enabled=None, interruptible: bool = False, classes=None):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
     With ``interruptible``, Ctrl-C (KeyboardInterrupt) ends the render after the last
-    finished pass instead of losing it (unless no pass has finished).
+    finished pass instead of losing it (unless no pass has finished).  ``classes`` (a
+    :class:`~flatland.path_class.ClassSums`) receives the sums split by path class.
 
     Returns ((tech, splat, own, image_splat, cross), spp_done): the sums over the
     passes that ran, and the samples per pixel behind them.  Lengths are indexed
@@ -172,7 +178,7 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
         for offset, n in passes:
             tech, splat, own, image_splat, cross, bad = render_pass(
                 sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent,
-                enabled)
+                enabled, classes=classes)
             if bad.sum():
                 raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                    "estimates; please report the scene and settings")
@@ -230,7 +236,7 @@ def heuristic_code(mis: str, beta: float) -> int:
 def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, mis: str = "balance",
                       beta: float = 2.0, progress: bool = False, compiled=None,
                       independent: bool = False, techniques=None,
-                      interruptible: bool = False) -> TechniqueImages:
+                      interruptible: bool = False, classes: bool = False) -> TechniqueImages:
     """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
@@ -243,12 +249,14 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     used ("pt", "lt" or a callable (k, s) → bool; see :func:`technique_mask`);
     ``compiled`` reuses a ``compile_scene(scene)``; ``progress`` shows a bar;
     ``interruptible``: Ctrl-C keeps the passes already finished (``extra["interrupted"]``
-    is then True, and ``spp`` says how many samples are behind the images).
+    is then True, and ``spp`` says how many samples are behind the images);
+    ``classes``: also split every image by path class (``result.classes``, a
+    :class:`~flatland.path_class.PathClasses`; slower, and the other images unchanged).
     Returns a :class:`TechniqueImages`.
     """
     check_settings(length, spp, seed)
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
-                      independent, techniques, interruptible).lengths[0]
+                      independent, techniques, interruptible, classes).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
@@ -261,7 +269,7 @@ def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16
 def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, seed: int = 0,
                mis: str = "balance", beta: float = 2.0, progress: bool = False, compiled=None,
                independent: bool = False, techniques=None,
-               interruptible: bool = False) -> BPTImages:
+               interruptible: bool = False, classes: bool = False) -> BPTImages:
     """Bidirectional path tracing of lengths min_length … max_length.
 
     With sub-path reuse (the default), one camera and one light sub-path per sample
@@ -271,7 +279,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     (see :func:`technique_mask`; ``"pt"`` is a path tracer with next-event
     estimation): MIS then combines the enabled ones only, and the others' images
     are zero.  ``interruptible``: Ctrl-C keeps the passes already finished
-    (``interrupted`` and ``spp`` of the result say so).
+    (``interrupted`` and ``spp`` of the result say so).  ``classes``: each length's
+    images split by path class as well (``TechniqueImages.classes``).
     """
     check_settings(min_length, spp, seed, name="min_length")
     check_settings(max_length, spp, seed, name="max_length")
@@ -282,9 +291,14 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     P = sd.cam_pixels
     start = time.perf_counter()
     enabled = technique_mask(max_length, techniques)
+    sums = None
+    if classes:
+        from ..kernels.render import _threads
+        from ..path_class import class_sums
+        sums = class_sums(scene, min_length, max_length, P, 2 * _threads())
     (tech, splat, own, image_splat, cross), done = run_passes(
         sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress,
-        enabled=enabled, interruptible=interruptible)
+        enabled=enabled, interruptible=interruptible, classes=sums)
     seconds = time.perf_counter() - start
     interrupted, spp = done < spp, done
     out = []
@@ -308,7 +322,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
             image=image, image_stderr=image_err, can_sample=obstacle == CAN_SAMPLE, obstacle=obstacle,
             samples=samples, mis=mis, beta=float(beta), seconds=seconds,
-            extra=dict(interrupted=True) if interrupted else {}))
+            extra=dict(interrupted=True) if interrupted else {},
+            classes=None if sums is None else sums.result(scene, k, spp, samples, enabled[k, :S])))
     Kn = max_length - min_length + 1
     image, image_err = combined_image(own[0, Kn], own[1, Kn], image_splat[0, Kn], image_splat[1, Kn],
                                       cross[:, Kn], spp, P)

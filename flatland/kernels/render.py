@@ -41,6 +41,15 @@ taken and not yet published has a buffer and a thread working on it, so the chun
 that the merge waits for is always under way.  If a thread fails, it raises the
 ABORT flag, so that no other thread waits for its chunk forever.
 
+Path classes (opt-in, ``classes``).  With a class layout (flatland/path_class.py),
+every estimate is also added to the slot of its path's class (kernels/path_class.py),
+with the same bookkeeping as the lengths: per technique Σ v, Σ v², Σ wv, Σ (wv)²,
+and for the combined image per class a unit's own-pixel part A_c, its splats B_c
+and Σ A_c·B_c.  The sums live in pixel-major arrays, [P, classes, …], written by the
+chunk that owns the pixel; the class splats go through the chunks' buffers like the
+others.  Without a layout the arrays are empty and the branch is never taken: the
+render is the same, bit for bit.
+
 Threads.  :func:`render_pass` runs :func:`render_chunks`, compiled ``nogil``, on
 ``numba.get_num_threads()`` Python threads at once; each takes the next chunk from a
 shared atomic counter until none is left (dynamic scheduling: a thread slowed down
@@ -66,6 +75,7 @@ from numba.extending import intrinsic
 
 from .mis import mis_buffers, mis_weight
 from .nrt import borrow, hold, scene_ref
+from .path_class import path_class
 from .rng import seed_stream
 from .subpath import camera_subpath, light_subpath, subpath_buffers
 from .technique import splats
@@ -147,9 +157,52 @@ def _add_splat(pix_list, val_list, n, pix, val):
     return n + 1
 
 
+@numba.njit(cache=True, inline="always")
+def _add_to_class(cls, j, b, slot, s, t, pix, splat, v, wv, n_pixels, a_slot, a_val, n_a,
+                  b_key, b_val, n_b):
+    """Add one estimate to its path class's sums (see the module docstring); returns the
+    lengths of the unit's lists of own-pixel parts A_c and splats B_c."""
+    if splat:
+        e = cls[8]   # the chunk buffer's class splats [B, P, classes, 2, 4]
+        e[b, pix, slot, t, 0] += v
+        e[b, pix, slot, t, 1] += v * v
+        e[b, pix, slot, t, 2] += wv
+        e[b, pix, slot, t, 3] += wv * wv
+        return n_a, _add_splat(b_key, b_val, n_b, slot * n_pixels + pix, wv)
+    e = cls[3]       # per-pixel techniques [P, classes, S, 4]
+    e[j, slot, s, 0] += v
+    e[j, slot, s, 1] += v * v
+    e[j, slot, s, 2] += wv
+    e[j, slot, s, 3] += wv * wv
+    return _add_splat(a_slot, a_val, n_a, slot, wv), n_b
+
+
+@numba.njit(cache=True, inline="always")
+def _close_class_unit(cls, j, b, n_pixels, a_slot, a_val, n_a, b_key, b_val, n_b):
+    """A unit's combined image per class: Σ A_c, Σ A_c² in pixel j, Σ B_c, Σ B_c² where
+    it splatted, and Σ A_c·B_c, Σ B_c where that is pixel j."""
+    own, cross, image = cls[4], cls[5], cls[9]
+    for q in range(n_a):
+        own[j, a_slot[q], 0] += a_val[q]
+        own[j, a_slot[q], 1] += a_val[q] * a_val[q]
+    for q in range(n_b):
+        slot = b_key[q] // n_pixels
+        pix = b_key[q] - slot * n_pixels
+        bv = b_val[q]
+        image[b, pix, slot, 0] += bv
+        image[b, pix, slot, 1] += bv * bv
+        if pix == j:
+            a = 0.0
+            for r in range(n_a):
+                if a_slot[r] == slot:
+                    a = a_val[r]
+            cross[j, slot, 0] += a * bv
+            cross[j, slot, 1] += bv
+
+
 @numba.njit(cache=True, nogil=True)
 def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels, pool_count,
-                    pool_mark, splat, image_splat):
+                    pool_mark, splat, image_splat, cls):
     """Add every published chunk that is next in chunk order to the splat sums.
 
     Holds the merge lock meanwhile; frees each merged chunk's buffer, cleared where
@@ -176,6 +229,12 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
                 for kk in range(Kn + 1):
                     image_splat[a, kk, pix] += pool_image[b, a, kk, pix]
                     pool_image[b, a, kk, pix] = 0.0
+            if cls[2].shape[0] > 0:
+                # the path classes' splats (see _add_to_class)
+                cls[6][pix] += cls[8][b, pix]
+                cls[8][b, pix] = 0.0
+                cls[7][pix] += cls[9][b, pix]
+                cls[9][b, pix] = 0.0
             pool_mark[b, pix] = 0
         pool_count[b] = 0
         _store(pool_free, b, 1)
@@ -209,8 +268,11 @@ def _touch(mark, pixels, n, pix):
 @numba.njit(cache=True, nogil=True)
 def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, independent,
                   enabled, sync, published, pool_free, pool_splat, pool_image, pool_pixels,
-                  pool_count, pool_mark, tech, own, cross, splat, image_splat, n_bad):
-    """Render chunks until none is left (see :func:`render_pass` and the module docstring)."""
+                  pool_count, pool_mark, tech, own, cross, splat, image_splat, n_bad, cls_owned):
+    """Render chunks until none is left (see :func:`render_pass` and the module docstring).
+
+    ``cls_owned``: the path-class layout and sums, empty without classes (see
+    :func:`pass_arguments`)."""
     P = sd.cam_pixels
     n_chunks = published.shape[0]
     Kn = kmax - kmin + 1   # lengths kmin … kmax at kk = k − kmin; kk = Kn: all of them
@@ -232,6 +294,15 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     lists_owned = (np.zeros(2 * Kn, dtype=np.int64), np.zeros(2 * Kn),
                    np.zeros(2, dtype=np.int64), np.zeros(2))
     spl_pix, spl_val, len_pix, len_val = borrow(lists_owned)
+    cls = borrow(cls_owned)
+    cls_digit, cls_base, cls_off = cls[0], cls[1][0], cls[2]
+    classes = cls_off.shape[0] > 0
+    # a unit's own-pixel parts A_c and splats B_c per class slot (short lists)
+    cls_lists_owned = (np.zeros(Kn * S if classes else 0, dtype=np.int64),
+                       np.zeros(Kn * S if classes else 0),
+                       np.zeros(2 * Kn if classes else 0, dtype=np.int64),
+                       np.zeros(2 * Kn if classes else 0))
+    ca_slot, ca_val, cb_key, cb_val = borrow(cls_lists_owned)
     while True:
         b = _take_buffer(pool_free, sync)
         if b < 0:
@@ -259,6 +330,8 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                     nL = light_subpath(sdr, state, maxv, Lf, Li, lf, li)
                 A[:] = 0.0
                 n_spl = 0
+                n_ca = 0
+                n_cb = 0
                 for k in range(kmin, kmax + 1):
                     kk = k - kmin
                     n_len = 0
@@ -283,6 +356,11 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                         if not math.isfinite(wv):
                             n_bad[c] += 1
                             continue
+                        if classes:
+                            slot = cls_off[kk] + path_class(sdr, k, s, Li, Ci, cls_digit, cls_base)
+                            n_ca, n_cb = _add_to_class(cls, j, b, slot, s, t, pix, splats(k, s),
+                                                       v, wv, P, ca_slot, ca_val, n_ca,
+                                                       cb_key, cb_val, n_cb)
                         if splats(k, s):
                             n_touched = _touch(mark, touched, n_touched, pix)
                             sb[0, kk, t, pix] += v
@@ -316,6 +394,8 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                     if spl_pix[q] == j:
                         acc_x[0, Kn] += A[Kn] * spl_val[q]
                         acc_x[1, Kn] += spl_val[q]
+                if classes:
+                    _close_class_unit(cls, j, b, P, ca_slot, ca_val, n_ca, cb_key, cb_val, n_cb)
             # pixel j is this chunk's alone: its sums go to the shared images once
             for a in range(4):
                 for kk in range(Kn):
@@ -328,8 +408,10 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
         pool_count[b] = n_touched
         _store(published, c, b)
         merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels,
-                        pool_count, pool_mark, splat, image_splat)
+                        pool_count, pool_mark, splat, image_splat, cls)
     hold(sub_owned)
+    hold(cls_lists_owned)
+    hold(cls_owned)
     hold(mis_owned)
     hold(lists_owned)
     hold(state_owned)
@@ -366,7 +448,7 @@ def _render_or_abort(args, sync):
 
 
 def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta, independent,
-                enabled):
+                enabled, classes=None):
     """Sums over samples sample_offset … sample_offset + spp − 1 of every pixel.
 
     ``enabled[k, s]`` selects the techniques to run (all, for bidirectional path
@@ -384,10 +466,13 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
       cross [2, Kn+1, P]    over the units of pixel j: Σ A·B_j and Σ B_j (B_j: what the
                             unit splats into its own pixel)
       n_bad [C]             non-finite estimates (there must be none)
+
+    ``classes`` (a ``flatland.path_class.ClassSums``, optional) receives, in place, the
+    same sums split by path class (see the module docstring).
     """
     n = max(1, min(_threads(), int(n_chunks)))
     args = pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
-                          independent, enabled, n_buffers=2 * n)
+                          independent, enabled, n_buffers=2 * n, classes=classes)
     sync = args[10]
     if n == 1:
         render_chunks(*args)
@@ -402,14 +487,16 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
             f.result()
     if sync[NEXT_MERGE] != int(n_chunks):
         raise RuntimeError(f"internal error: {int(sync[NEXT_MERGE])} of {n_chunks} chunks merged")
-    tech, own, cross, splat, image_splat, n_bad = args[-6:]
+    tech, own, cross, splat, image_splat, n_bad = args[-7:-1]
     return tech, splat, own, image_splat, cross, n_bad
 
 
 def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
-                   independent, enabled, n_buffers):
+                   independent, enabled, n_buffers, classes=None):
     """The arguments of :func:`render_chunks` for one pass: the settings, the shared
-    counters, a pool of min(n_buffers, n_chunks) splat buffers and zeroed sums."""
+    counters, a pool of min(n_buffers, n_chunks) splat buffers, zeroed sums, and the
+    path classes' layout, sums and buffers (``classes.kernel_arrays``; empty arrays
+    without ``classes``)."""
     P = int(sd.cam_pixels)
     n_chunks = int(n_chunks)
     Kn = int(kmax) - int(kmin) + 1
@@ -422,7 +509,17 @@ def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic
             np.zeros((B, P), dtype=np.uint8))
     sums = (np.zeros((4, Kn, S, P)), np.zeros((2, Kn + 1, P)), np.zeros((2, Kn + 1, P)),
             np.zeros((4, Kn, 2, P)), np.zeros((2, Kn + 1, P)), np.zeros(n_chunks, dtype=np.int64))
+    cls = no_classes(S) if classes is None else classes.kernel_arrays(B)
     # fixed argument types: one compiled signature whatever the caller passes
     return (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
             float(beta), bool(independent), np.ascontiguousarray(enabled, dtype=np.bool_),
-            sync, published, *pool, *sums)
+            sync, published, *pool, *sums, cls)
+
+
+def no_classes(S):
+    """The path-class arguments of a render without classes: every array empty."""
+    i64 = np.int64
+    return (np.zeros(3, dtype=i64), np.ones(1, dtype=i64), np.zeros(0, dtype=i64),
+            np.zeros((0, 0, 0, 4)), np.zeros((0, 0, 2)), np.zeros((0, 0, 2)),
+            np.zeros((0, 0, 2, 4)), np.zeros((0, 0, 2)), np.zeros((0, 0, 0, 2, 4)),
+            np.zeros((0, 0, 0, 2)))

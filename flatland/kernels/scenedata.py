@@ -13,6 +13,8 @@ DIFFUSE = 0
 MIRROR = 1
 DIELECTRIC = 2
 GLOSSY = 3
+#: the scene file's material types and their codes
+MATERIAL_TYPES = {"diffuse": DIFFUSE, "mirror": MIRROR, "dielectric": DIELECTRIC, "glossy": GLOSSY}
 
 # light types (light_type)
 POINT_LIGHT = 0

@@ -609,9 +609,11 @@ def _camera_nodes(geo, camera, k, q, panels):
     return np.concatenate(U), np.concatenate(W), np.concatenate(J)
 
 
-def _image(scene, geo, k, q, panels, unsampleable=True, info=None):
+def _image(scene, geo, k, q, panels, unsampleable=True, info=None, mirrors=None):
     """The image; ``info`` (a dict), if given, receives ``table_error``: a bound on
-    what the R_1 table's interpolation error (its residual) can change in a pixel."""
+    what the R_1 table's interpolation error (its residual) can change in a pixel.
+    ``mirrors``: only the paths whose camera ray meets exactly that many mirrors before
+    its first diffuse vertex (all of them if None)."""
     cam = scene.camera
     U, W, pix = _camera_nodes(geo, cam, k, q, panels)
     d = cam.direction[None, :] + U[:, None] * cam.right[None, :]
@@ -636,6 +638,9 @@ def _image(scene, geo, k, q, panels, unsampleable=True, info=None):
         mir = geo.mirror[seg]
         # diffuse vertex: the rest of the path is R_{n_left} toward the side facing the ray
         di, ds, dX = idx[~mir], seg[~mir], X[~mir]
+        if mirrors is not None and bounce != mirrors:
+            active[di] = False               # another number of mirrors than asked for
+            di, ds, dX = di[:0], ds[:0], dX[:0]
         side = np.where(_dot(d[di], geo.n[ds]) < 0, 1.0, -1.0)
         if len(di):
             if n_left == 0:
@@ -664,7 +669,7 @@ def _image(scene, geo, k, q, panels, unsampleable=True, info=None):
         # attenuate; 2× for the miss between the check points
         info["table_error"] = 0.0 if table is None else \
             2.0 * float(geo.albedo.max(initial=0.0)) * table.residual
-    if k == 1 or unsampleable:
+    if (k == 1 or unsampleable) and mirrors in (None, k - 1):
         image = image + _point_lights_seen(geo, cam, k)
     return image
 
@@ -734,7 +739,7 @@ def _check(scene, length, nodes, panels):
 
 
 def quadrature_image(scene: Scene, length: int, nodes: int = 12, panels: int = 4,
-                     unsampleable: bool = True) -> np.ndarray:
+                     unsampleable: bool = True, mirrors: int | None = None) -> np.ndarray:
     """The length-``length`` part of every pixel, by nested Gauss–Legendre quadrature.
 
     scene   a :class:`~flatland.scene.Scene` in scope (see the module docstring).
@@ -747,11 +752,15 @@ def quadrature_image(scene: Scene, length: int, nodes: int = 12, panels: int = 4
             through mirrors by the pinhole (L_point S⁺ E, all vertices fixed or
             delta).  They are part of the true image; ``False`` drops them, which is
             what every technique of a bidirectional path tracer converges to.
+    mirrors  only the paths whose camera ray meets exactly ``mirrors`` mirrors before
+            its first diffuse vertex (the others are diffuse): with m mirrors, the
+            paths L D^(k−1−m) S^m E in Heckbert's notation.  None: every path.
     Returns float64 [P], radiance in W·m⁻¹·rad⁻¹.
     """
     _check(scene, length, nodes, panels)
     geo = _Geometry(scene, panels)
-    return _image(scene, geo, int(length), int(nodes), int(panels), bool(unsampleable))
+    return _image(scene, geo, int(length), int(nodes), int(panels), bool(unsampleable),
+                  mirrors=mirrors)
 
 
 def quadrature_image_with_error(scene: Scene, length: int, nodes: int = 12, panels: int = 4,

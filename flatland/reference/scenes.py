@@ -89,3 +89,68 @@ def mirror_lamp(pixels: int = 12) -> Scene:
         ],
         name="mirror_lamp",
     )
+
+
+def glass_mirror_room(pixels: int = 64) -> Scene:
+    """A room with a glass block, a mirror and a glossy floor: every kind of vertex.
+
+    The room is the box [−1, 1]² (diffuse walls and ceiling, ρ = 0.7, front normals
+    inward); its floor is glossy (albedo 0.7, exponent 20).  A segment lamp (Le = 6,
+    emitting downward) hangs under the ceiling at y = 0.95, x ∈ [−0.3, 0.3].  A mirror
+    (ρ_s = 0.9) stands in front of the right wall, x = 0.9, y ∈ [−0.7, 0.5]; a glass
+    block (ior 1.5, a counter-clockwise square, so glass inside) sits on the floor at
+    x ∈ [−0.2, 0.3], y ∈ [−1, −0.5].  The camera at (−0.9, 0.3), looking at
+    (1, −0.45) with a 90° field of view, sees the mirror, the glass, the floor and the
+    walls, not the lamp.  Paths of length 3 and 4 fall into classes of every kind (L D
+    S E, L S D E, L G S E, …), and each connection technique misses the classes whose
+    connection would touch the mirror or the glass: their unweighted images differ
+    (the issue that asked for path classes measured s = 0 … 4 of length 4 at
+    0.013 … 0.032 in such a room, against 0.07 for every s in the same room all
+    diffuse).  Not for the quadrature (glass and gloss).
+    """
+    return Scene(
+        camera=Camera(position=(-0.9, 0.3), look_at=(1.0, -0.45), fov=90.0, pixels=pixels),
+        materials={
+            "wall": Material("wall", "diffuse", albedo=0.7),
+            "floor": Material("floor", "glossy", albedo=0.7, exponent=20.0),
+            "mirror": Material("mirror", "mirror", reflectance=0.9),
+            "glass": Material("glass", "dielectric", ior=1.5),
+            "lamp": Material("lamp", "diffuse", albedo=0.0, emission=6.0, emission_side="front"),
+        },
+        shapes=[
+            Shape([(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)],
+                  ("floor", "wall", "wall", "wall"), closed=True, name="room"),
+            Shape([(0.9, 0.5), (0.9, -0.7)], "mirror", name="mirror"),
+            Shape([(-0.2, -1.0), (0.3, -1.0), (0.3, -0.5), (-0.2, -0.5)], "glass",
+                  closed=True, name="glass block"),
+            Shape([(-0.3, 0.95), (0.3, 0.95)], "lamp", name="lamp"),
+        ],
+        name="glass_mirror_room",
+    )
+
+
+def mirror_floor_lamp(pixels: int = 12) -> Scene:
+    """A lamp over a diffuse floor, seen directly on the floor and in a mirror.
+
+    The floor (ρ = 0.8) runs along y = 0 from x = 3 to x = −3 (front up); the lamp
+    (Le = 2, black, emitting downward) spans x ∈ [−0.5, 0.5] at y = 1.5; a vertical
+    mirror (ρ_s = 0.8) stands at x = 1.5, y ∈ [0.2, 2.5].  The camera at (−1.5, 1)
+    looks along (1, −0.1) with a 90° field of view: the lower pixels see the lit floor
+    (length 2: L D E), the upper ones the mirror, which shows the lamp (L S E) and the
+    floor (length 3).  The quadrature reference splits length 2 by the number of
+    mirrors the camera ray meets (``mirrors=0``: L D E, ``mirrors=1``: L S E).
+    """
+    return Scene(
+        camera=Camera(position=(-1.5, 1.0), look_at=(1.5, 0.7), fov=90.0, pixels=pixels),
+        materials={
+            "floor": Material("floor", "diffuse", albedo=0.8),
+            "mirror": Material("mirror", "mirror", reflectance=0.8),
+            "lamp": Material("lamp", "diffuse", albedo=0.0, emission=2.0, emission_side="front"),
+        },
+        shapes=[
+            Shape([(3.0, 0.0), (-3.0, 0.0)], "floor", name="floor"),
+            Shape([(1.5, 2.5), (1.5, 0.2)], "mirror", name="mirror"),
+            Shape([(-0.5, 1.5), (0.5, 1.5)], "lamp", name="lamp"),
+        ],
+        name="mirror_floor_lamp",
+    )

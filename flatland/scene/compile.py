@@ -25,8 +25,7 @@ def compile_scene(scene: Scene):
     names = list(scene.materials)
     index = {n: i for i, n in enumerate(names)}
     mats = [scene.materials[n] for n in names]
-    mtype = {"diffuse": sd.DIFFUSE, "mirror": sd.MIRROR, "dielectric": sd.DIELECTRIC,
-             "glossy": sd.GLOSSY}
+    mtype = sd.MATERIAL_TYPES
     f64 = lambda x: np.ascontiguousarray(x, dtype=np.float64)
     i64 = lambda x: np.ascontiguousarray(x, dtype=np.int64)
 
