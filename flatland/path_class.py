@@ -184,6 +184,40 @@ class PathClasses:
         return (f"cannot sample {'; '.join(parts)}{more} — "
                 f"{percent(sum(r[2] for r in rows))} of {where}")
 
+    @staticmethod
+    def combine(parts) -> "PathClasses":
+        """Independent renders of one length, [(n, PathClasses)] with n samples per pixel
+        each, as one: sample-count-weighted means, standard errors √(Σ (n σ)²) / Σ n,
+        over the union of their classes (a class one render found no light in is zero
+        there)."""
+        parts = list(parts)
+        first = parts[0][1]
+        names_all = sorted({x for _, c in parts for x in c.names},   # in index order
+                           key=lambda x: [rules.KIND_LETTERS.index(y) for y in x.split()[1:-1]])
+        N = sum(n for n, _ in parts)
+        out = {}
+        for key, axis in (("unweighted", 1), ("weighted", 1), ("image", 0)):
+            shape = list(getattr(first, key).shape)
+            shape[axis] = len(names_all)
+            m, q = np.zeros(shape), np.zeros(shape)
+            for n, c in parts:
+                for i, x in enumerate(c.names):
+                    j = names_all.index(x)
+                    src, err = np.take(getattr(c, key), i, axis), np.take(getattr(c, key + "_stderr"), i, axis)
+                    if axis == 0:
+                        m[j] += n * src
+                        q[j] += (n * err) ** 2
+                    else:
+                        m[:, j] += n * src
+                        q[:, j] += (n * err) ** 2
+            out[key], out[key + "_stderr"] = m / N, np.sqrt(q) / N
+        obst = np.zeros((first.obstacle.shape[0], len(names_all)), dtype=np.int64)
+        for _, c in parts:
+            for i, x in enumerate(c.names):
+                obst[:, names_all.index(x)] = c.obstacle[:, i]
+        return PathClasses(length=first.length, names=tuple(names_all), obstacle=obst,
+                           specular=first.specular, mixed_lights=first.mixed_lights, **out)
+
     def to_npz_dict(self) -> dict:
         """The arrays for ``.npz`` files, keys ``class_*``."""
         return dict(class_names=np.array(self.names), class_unweighted=self.unweighted,
@@ -228,16 +262,27 @@ class ClassSums:
 
     @staticmethod
     def bytes_needed(letters: str, kmin: int, kmax: int, n_pixels: int, n_buffers: int) -> int:
-        """Memory of the sums and of ``n_buffers`` chunk buffers, in bytes."""
+        """Memory of the sums (the render's and a pass's) and of ``n_buffers`` chunk
+        buffers, in bytes."""
         N = sum(len(letters) ** (k - 1) for k in range(kmin, kmax + 1))
-        return 8 * N * n_pixels * ((kmax + 2) * 4 + 8 + 6 + n_buffers * 10)
+        return 8 * N * n_pixels * (2 * ((kmax + 2) * 4 + 8 + 6) + n_buffers * 10)
 
     def kernel_arrays(self, n_buffers: int) -> tuple:
-        """The kernel's ``cls`` argument: layout, sums, and zeroed chunk buffers."""
-        P, N = self.n_pixels, self.n_slots
+        """The kernel's ``cls`` argument for one pass: the layout, zeroed sums and chunk
+        buffers.  The pass's sums join the render's when it has finished (:meth:`commit`),
+        so that an interrupted pass leaves none of its samples behind, as for the images."""
+        P, N, S = self.n_pixels, self.n_slots, self.kmax + 2
+        self._pass = (np.zeros((P, N, S, 4)), np.zeros((P, N, 2)), np.zeros((P, N, 2)),
+                      np.zeros((P, N, 2, 4)), np.zeros((P, N, 2)))
         return (self.digit, np.array([len(self.letters)], dtype=np.int64), self.offsets,
-                self.tech, self.own, self.cross, self.splat, self.image_splat,
-                np.zeros((n_buffers, P, N, 2, 4)), np.zeros((n_buffers, P, N, 2)))
+                *self._pass, np.zeros((n_buffers, P, N, 2, 4)), np.zeros((n_buffers, P, N, 2)))
+
+    def commit(self):
+        """Add the sums of the pass that has just finished to the render's."""
+        for total, part in zip((self.tech, self.own, self.cross, self.splat, self.image_splat),
+                               self._pass):
+            total += part
+        self._pass = None
 
     def result(self, scene, length: int, spp: int, samples: np.ndarray,
                enabled: np.ndarray) -> PathClasses:

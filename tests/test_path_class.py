@@ -202,3 +202,22 @@ def test_render_classes_on_the_command_line(tmp_path, capsys):
                  "--out", str(plain)]) == 0
     assert "--classes says which" in capsys.readouterr().out
     assert Image.open(png).height > Image.open(plain).height   # the panel of classes
+
+
+def test_renders_combine_class_by_class():
+    """Two renders as one (as the inspector's passes are): the union of their classes,
+    sample-weighted means that still add up to the combined means of the images."""
+    from flatland.path_class import PathClasses
+    room = glass_mirror_room(pixels=16)
+    a = render_techniques(room, length=3, spp=16, seed=1, classes=True)
+    b = render_techniques(room, length=3, spp=48, seed=2, classes=True)
+    one = PathClasses.combine([(16, a.classes)])
+    assert one.names == a.classes.names and np.array_equal(one.image, a.classes.image)
+    np.testing.assert_allclose(one.image_stderr, a.classes.image_stderr, rtol=1e-15)
+    both = PathClasses.combine([(16, a.classes), (48, b.classes)])
+    assert set(both.names) == set(a.classes.names) | set(b.classes.names)
+    assert list(both.names) == [x for x in names(3, "DGS") if x in both.names]
+    np.testing.assert_allclose(both.image.sum(axis=0), (16 * a.image + 48 * b.image) / 64,
+                               atol=1e-14)
+    np.testing.assert_allclose(both.unweighted.sum(axis=1), (16 * a.unweighted + 48 * b.unweighted) / 64,
+                               atol=1e-14)

@@ -78,6 +78,10 @@ FIGURES: list[FigureModule] = [
                  "Every bidirectional technique of a path (Cornell box, length 4)",
                  "All the ways of sampling one path, each with the terms it does not importance "
                  "sample, and their MIS weights.", adapter=_techniques),
+    FigureModule("classes", "flatland.figures.classes", "write",
+                 "Which technique can sample which paths (path classes)",
+                 "Each technique is unbiased for the path classes it can sample and misses the "
+                 "others: a connection cannot touch a mirror or glass."),
     FigureModule("sds", "flatland.figures.sds", "write", "Specular–diffuse–specular paths",
                  "The limits of local path sampling: caustics seen through water."),
     FigureModule("speed", "flatland.figures.speed", "write", "Sub-path reuse and speed",

@@ -184,6 +184,8 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
                                    "estimates; please report the scene and settings")
             part = (tech, splat, own, image_splat, cross)
             totals = part if totals is None else tuple(a + b for a, b in zip(totals, part))
+            if classes is not None:
+                classes.commit()
             done += n
             if bar is not None:
                 bar.update(n)
