@@ -86,13 +86,15 @@ PATH_REASONS = {
 }
 
 #: obstacle code → why a technique cannot sample the paths of a class ("L S D E"; {a}, {b}:
-#: the connection's ends, {spec}: what the scene's specular vertices are)
+#: the connection's ends, {m}: a merging technique's vertex, {spec}: what the scene's
+#: specular vertices are)
 CLASS_REASONS = {
     rules.POINT_LIGHT_CANNOT_BE_HIT: "its camera path cannot hit the point light",
     rules.PINHOLE_CANNOT_BE_HIT: "its light path cannot hit the pinhole",
     rules.DELTA_AT_LIGHT_END: "its connection {a} {b} touches {spec} at {a}",
     rules.DELTA_AT_CAMERA_END: "its connection {a} {b} touches {spec} at {b}",
     rules.NOT_ENABLED: "it is not run in this render",
+    rules.DELTA_AT_MERGE_VERTEX: "it would merge at {m}, on {spec}",
 }
 
 #: obstacle code → why a technique cannot sample any path of a scene (the same two parts)
@@ -246,7 +248,6 @@ class Technique:
         text = f"{brief} ({behind})" if explain else brief
         return text.format(a=vertex_name(self.s - 1), b=vertex_name(self.s), m=vertex_name(self.s))
 
-
     def class_reason(self, code: int, specular: str = "the mirror or glass") -> str | None:
         """Why it cannot sample the paths of a class, for an obstacle code of the class's
         delta flags (``flatland/path_class.py``): "its connection x₁ x₂ touches the mirror
@@ -254,7 +255,7 @@ class Technique:
         if code == rules.CAN_SAMPLE:
             return None
         return CLASS_REASONS[code].format(a=vertex_name(self.s - 1), b=vertex_name(self.s),
-                                          spec=specular)
+                                          m=vertex_name(self.s), spec=specular)
 
 
 def techniques_of_length(length: int) -> tuple[Technique, ...]:

@@ -221,3 +221,10 @@ def test_renders_combine_class_by_class():
                                atol=1e-14)
     np.testing.assert_allclose(both.unweighted.sum(axis=1), (16 * a.unweighted + 48 * b.unweighted) / 64,
                                atol=1e-14)
+
+
+def test_every_obstacle_has_a_class_sentence():
+    from flatland.technique import CLASS_REASONS, PATH_REASONS
+    assert set(CLASS_REASONS) == set(PATH_REASONS)
+    for code in CLASS_REASONS:
+        assert Technique(3, 2).class_reason(code, "the mirror")
