@@ -2,7 +2,7 @@
 
 The lessons use this package as ``from flatland import lessons as lc``.  One module per
 lesson (:mod:`.path_integral`, :mod:`.path_and_light_tracing`, :mod:`.vpl`,
-:mod:`.mis_1d`, :mod:`.bidirectional`, :mod:`.sds`, named as the lesson files), the
+:mod:`.mis_1d`, :mod:`.bidirectional`, :mod:`.sds`, :mod:`.merging`, named as the lesson files), the
 machinery they share in :mod:`.diagnosis`, the figures in :mod:`.plots`; everything a
 lesson calls is re-exported here.
 
@@ -52,6 +52,8 @@ script, and :func:`show` then saves the figure to ``<lesson dir>/figures/`` (or
 
 from .bidirectional import check_mis_weight, mis_test_paths
 from .diagnosis import ExerciseError
+from .merging import (check_merge_estimate, check_merging_pdf, check_vcm_weight,
+                      reference_merge_estimate, reference_merging_pdf, reference_vcm_weight)
 from .mis_1d import (check_balance_heuristic, check_power_heuristic, reference_balance_heuristic,
                      reference_power_heuristic)
 from .path_and_light_tracing import (check_light_tracing_contribution, check_next_event_point_light,
@@ -66,9 +68,11 @@ from .vpl import check_vpl_contribution, reference_vpl_contribution
 __all__ = [
     "ExerciseError", "check_geometry_term", "check_angle_to_area", "check_next_event_point_light",
     "check_light_tracing_contribution", "check_vpl_contribution", "check_balance_heuristic",
-    "check_power_heuristic", "check_mis_weight", "check_can_sample",
+    "check_power_heuristic", "check_mis_weight", "check_can_sample", "check_merge_estimate",
+    "check_merging_pdf", "check_vcm_weight",
     "reference_geometry_term", "reference_angle_to_area", "reference_next_event_point_light",
     "reference_light_tracing_contribution", "reference_vpl_contribution",
     "reference_balance_heuristic", "reference_power_heuristic", "reference_can_sample",
+    "reference_merge_estimate", "reference_merging_pdf", "reference_vcm_weight",
     "mis_test_paths", "pyplot", "show", "draw_scene", "in_notebook", "figure_dir",
 ]
