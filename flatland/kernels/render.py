@@ -467,8 +467,9 @@ def render_pass(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, b
                             unit splats into its own pixel)
       n_bad [C]             non-finite estimates (there must be none)
 
-    ``classes`` (a ``flatland.path_class.ClassSums``, optional) receives, in place, the
-    same sums split by path class (see the module docstring).
+    ``classes`` (a ``flatland.path_class.ClassSums``, optional) receives the pass's sums
+    split by path class (see the module docstring) in the arrays its ``kernel_arrays``
+    made; its ``commit`` adds them to the render's once the pass has finished.
     """
     n = max(1, min(_threads(), int(n_chunks)))
     args = pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic, beta,
