@@ -163,7 +163,8 @@ def check_merge_estimate(merge_estimate) -> None:
          "interval |y − z| < r, of length 2r: the kernel is 1/(2r)."),
         (dict(n_l=False), "N_L is forgotten: the light vertices come from the N_L = n_light light "
          "sub-paths of the iteration, all of which had their chance to land near z; the estimate "
-         "is their average, so it divides by N_L."),
+         "is their average, so it divides by N_L — not by the one light sub-path of z's own pixel "
+         "sample (that is BPT's count, not merging's)."),
         (dict(found=True), "you divide by the number of light vertices found within the radius "
          "(an average over the neighbours, or a count per pixel): the estimate divides by N_L, "
          "the number of light sub-paths traced in the iteration, however many landed near z — a "

@@ -73,7 +73,8 @@ plt = lc.pyplot()
 # `radius` $= r$, normalised as above.
 #
 # The conventions (`docs/conventions.md`): a Lambertian surface scatters from both sides,
-# $f_s = \rho/2$ when the two directions are on the same side, 0 across.  There may be
+# $f_s = \rho/2$ when the two directions are on the same side, 0 across.  At a specular
+# `z`, ask what a delta BSDF can do with a light vertex that arrived beside `z`.  There may be
 # no light vertex at all (M = 0).  The lesson passes the same light vertices to every
 # pixel: do not change the arrays.
 
@@ -159,7 +160,8 @@ print(f"{len(photons[0])} of the {n_light} light sub-paths landed on the floor")
 # the ends of the floor the interval $|y - z| < r$ reaches past the segment, where no
 # light vertex can be, and the estimate drops toward half the right value: a kernel
 # that meets a corner or the end of a surface needs care (flatland's merging says what
-# it does there).
+# it does there: it merges only light vertices on `z`'s own segment and clips the
+# interval to the segment, dividing by the clipped length — `docs/vertex_merging.md`).
 #
 # **Bias and variance, exactly.**  At $z = (x, 0)$ a light vertex lands within $r$ with
 # probability $q = \Phi_r / (2\pi I)$, where $\Phi_r = \int_{x-r}^{x+r} E = I\,[\arctan\frac{x+r}{h} - \arctan\frac{x-r}{h}]$
@@ -349,7 +351,9 @@ for x, radius in ((0.0, 0.01), (0.0, 0.05), (0.6, 0.02)):
 #
 # and relative to connection $s = i$ that is $\eta\, p_\to(x_i)$ with $\eta = 2r \cdot N_L$
 # (SmallVCM's `mMisVmWeightFactor` $= \pi r^2 N_L$ is the 3D $\eta$).  The connections
-# keep lesson 5's counts: $P$ for light tracing ($t \le 1$), 1 otherwise.
+# keep lesson 5's counts: $P$ for light tracing ($t \le 1$), 1 otherwise.  (flatland's VCM
+# traces one light sub-path per pixel in an iteration, $N_L = P$, so light tracing's
+# $P$ is $N_L$ too; the exercise takes the two as separate inputs.)
 
 # %% [markdown]
 # ### Exercise 7.3 — `vcm_weight(kind, index, p_fwd, p_rev, delta, can_sample, counts, radius, n_light)`
@@ -463,6 +467,125 @@ for radius in (0.001, 0.1):
     print(f"L S D S E, point light, pinhole, r = {radius}: weight of merging at the bottom = {w_merge}")
 
 # %% [markdown]
+# ## 5. The pool's caustic, merged
+#
+# Back to lesson 6's pool, with its lamp replaced by a point light: every technique of
+# BPT is exactly zero on the caustic pixels.  Merge instead, with your `merge_estimate`,
+# at the bottom vertex $x_2$: flatland's own sub-path samplers
+# (`flatland.kernels.subpath`) trace $N_L$ light sub-paths per iteration from the
+# point light ($y_0$) through the water ($y_1$, a delta vertex) to the bottom ($y_2$),
+# and one camera sub-path per pixel sample through the water ($z_1$) to the bottom
+# ($z_2$); a camera vertex on the bottom merges with the light vertices on the bottom.
+# The light sub-paths that went elsewhere (up into the sky, onto the ground) are still
+# counted in $N_L$.
+#
+# **An independent reference.**  A round lamp of radius $a$ and radiance $L_e$ has the
+# intensity $2a\,L_e$ in every direction — the width it shows — exactly like a point
+# light of intensity $I = 2a L_e$, and its caustic tends to the point light's as
+# $a \to 0$.  With a lamp of finite size the technique $s = 0$ samples the caustic
+# (lesson 6), so `render_techniques` gives the reference (a 32-gon stands in for the
+# circle: its mean width is its perimeter over $\pi$).
+
+# %%
+from dataclasses import replace
+
+from flatland import Material, PointLight, Shape, render_techniques
+from flatland.figures.sds import caustic_pixels
+from flatland.kernels.rng import seed_stream
+from flatland.kernels.subpath import (F_BETA, F_NX, F_NY, F_PX, F_PY, F_WX, F_WY, I_DELTA, I_SEG, NL,
+                                      camera_subpath, light_subpath, new_subpath)
+
+pool = load_scene("pool").with_camera(pixels=64)
+centre = next(sh for sh in pool.shapes if sh.name == "lamp").points.mean(axis=0)
+others = [sh for sh in pool.shapes if sh.name != "lamp"]
+Le, a, sides = 50.0, 0.01, 32
+phi = 2 * math.pi * np.arange(sides) / sides
+bulb = Shape(centre + a * np.stack([np.cos(phi), np.sin(phi)], axis=1), ("bulb",), closed=True, name="bulb")
+I_pool = Le * sides * 2 * a * math.sin(math.pi / sides) / math.pi        # Le × mean width
+round_lamp = replace(pool, shapes=others + [bulb], name="round lamp",
+                     materials={**pool.materials, "bulb": Material("bulb", "diffuse", albedo=0.0, emission=Le,
+                                                                  emission_side="front")})
+point = replace(pool, shapes=others, lights=[PointLight(tuple(centre), intensity=I_pool)], name="point light")
+caustic = caustic_pixels(pool)["caustic"]
+reference = render_techniques(round_lamp, 4, spp=4096, seed=12)
+print(f"round lamp, a = {a}: intensity {I_pool:.4f} W/rad; techniques that can sample the caustic: "
+      f"{[int(s) for s in reference.s if reference.can_sample[s] and reference.unweighted[s][caustic].any()]}")
+
+sd = compile_scene(point)
+bottom = next(i for i in range(len(sd.seg_len)) if sd.seg_a[i, 1] == sd.seg_b[i, 1] == -0.8)
+tiles = pool.materials["tiles"].albedo
+vf, vi = new_subpath(3)
+lf, li = np.zeros((3, NL)), np.zeros(3, dtype=np.int64)
+stream = np.zeros(1, dtype=np.uint64)
+
+
+def bottom_vertex(n_vertices):
+    """(position, normal, direction back, throughput) of vertex 2 if the sub-path went through the
+    water (vertex 1, a delta) onto the bottom, else None."""
+    if n_vertices == 3 and vi[1, I_DELTA] and vi[2, I_SEG] == bottom:
+        return (vf[2, [F_PX, F_PY]].copy(), vf[2, [F_NX, F_NY]].copy(), vf[2, [F_WX, F_WY]].copy(),
+                float(vf[2, F_BETA]))
+    return None
+
+
+n_light, n_iter, spp, P = 20_000, 8, 4, pool.camera.pixels
+radii_pool = (0.003, 0.01, 0.03)
+images = {r: np.zeros((n_iter, P)) for r in radii_pool}
+for it in range(n_iter):
+    found = []
+    for p in range(n_light):
+        seed_stream(stream, 13, it, p)
+        v = bottom_vertex(light_subpath(sd, stream, 3, vf, vi, lf, li))
+        if v is not None:
+            found.append(v)
+    ys = np.array([v[0] for v in found]).reshape(-1, 2)
+    w_ys = np.array([v[2] for v in found]).reshape(-1, 2)
+    betas = np.array([v[3] for v in found])
+    for j in range(P):
+        for i in range(spp):
+            seed_stream(stream, 13, it, (1 << 40) | (j << 20) | i)
+            v = bottom_vertex(camera_subpath(sd, j, stream, 3, vf, vi, lf, li))
+            if v is None:
+                continue
+            z, n_z, w_z, beta_c = v
+            for r in radii_pool:
+                images[r][it, j] += merge_estimate(z, n_z, w_z, tiles, False, beta_c, ys, w_ys, betas,
+                                                   r, n_light) / spp
+print(f"{len(ys)} of the {n_light} light sub-paths of the last iteration reached the bottom through the water")
+
+px = np.arange(P)
+ref_mean = reference.image[caustic].mean()
+ref_err = math.sqrt((reference.image_stderr[caustic] ** 2).sum()) / caustic.sum()
+print(f"caustic pixels' mean: round lamp (s = 0, 4096 spp) {ref_mean:.4f} ± {ref_err:.4f}")
+fig, ax = plt.subplots(figsize=(10, 3.8))
+ax.fill_between(px, 0, 1.05 * reference.image.max(), where=caustic, color="tab:cyan", alpha=0.15,
+                step="mid", lw=0, label="caustic pixels (L S D S E only)")
+ax.fill_between(px, reference.image - 2 * reference.image_stderr, reference.image + 2 * reference.image_stderr,
+                color="k", alpha=0.2, step="mid", lw=0)
+ax.step(px, reference.image, "k", where="mid", lw=1.2, label=f"round lamp a = {a}, s = 0 (±2σ)")
+for r in radii_pool:
+    img = images[r]
+    mean, err = img.mean(axis=0), img.std(axis=0, ddof=1) / math.sqrt(n_iter)
+    m, e = mean[caustic].mean(), math.sqrt((err[caustic] ** 2).sum()) / caustic.sum()
+    print(f"point light, merged at the bottom, r = {r:5.3f}: {m:.4f} ± {e:.4f} "
+          f"({(m - ref_mean) / math.hypot(e, ref_err):+.1f}σ from the round lamp)")
+    ax.step(px, mean, where="mid", lw=1, label=f"point light, merged, r = {r:g}")
+ax.set_xlabel("pixel")
+ax.set_ylabel("radiance, length 4")
+ax.set_title("The pool under a point light: BPT gives 0 on the caustic, merging gives it back")
+ax.legend(fontsize=7, loc="upper right")
+lc.show(fig, "pool_caustic")
+
+# %% [markdown]
+# The caustic is back.  With the small radii the merged caustic agrees with the round
+# lamp within the errors; the largest radius blurs the bright lines over $2r = 0.06$ of
+# the bottom, and the mean of the caustic pixels drops (the light spread out of them is
+# not all spread back in).  Outside the caustic pixels the round lamp's image holds other
+# length-4 paths as well (on the left, the ground: lit by the lamp directly, seen without
+# water), which merging at the bottom does not estimate; under VCM the connections
+# would.  And on the caustic this merging technique carries the path alone, with weight
+# 1 (section 4).
+#
 # ## Summary
 #
 # * Merging in the plane: light vertices within $r$ of $z$ **along the surface** — an
@@ -477,3 +600,6 @@ for radius in (0.001, 0.1):
 #   count $N_L$: relative to connection $s = i$ it weighs $\eta\, p_\to(x_i)$ with
 #   $\eta = 2r N_L$.  Under VCM it takes weight from the connections where they are
 #   weak, and all of it where none can sample the path: the pool's caustic.
+# * Under a point light and a pinhole the pool's caustic, zero for every connection, comes
+#   back by merging at the bottom, and agrees with an independent reference (a round lamp
+#   of the same intensity, $I = 2aL_e$) within its errors at small radii.
