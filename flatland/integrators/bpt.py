@@ -44,7 +44,11 @@ class TechniqueImages:
     for t = 0, whose light sub-paths land in any pixel).
     ``can_sample[s]`` is False for techniques that cannot sample any path of this
     scene (s = 0 without an area light, t = 0 without a lens, a connection with no
-    non-delta surface to connect at): their images are exactly zero.
+    non-delta surface to connect at): their images are exactly zero.  A technique that
+    can sample the scene may still miss some of its paths (a connection cannot touch a
+    mirror): ``classes`` (a :class:`~flatland.path_class.PathClasses`, with
+    ``classes=True``) splits every image by path class and says which classes each
+    technique cannot sample.
     """
 
     scene: str
@@ -66,6 +70,7 @@ class TechniqueImages:
     beta: float
     seconds: float
     extra: dict = field(default_factory=dict)
+    classes: object = None
 
     @property
     def why_not(self) -> list:
@@ -92,7 +97,7 @@ class TechniqueImages:
                     image_stderr=self.image_stderr, can_sample=self.can_sample, obstacle=self.obstacle,
                     samples=self.samples, length=self.length, spp=self.spp, seed=self.seed,
                     scene=self.scene, mis=self.mis, beta=self.beta, seconds=self.seconds,
-                    **self.extra)
+                    **self.extra, **(self.classes.to_npz_dict() if self.classes else {}))
 
 
 @dataclass
@@ -151,14 +156,15 @@ def technique_mask(kmax: int, techniques=None) -> np.ndarray:
 def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0,
                beta: float = 2.0, independent: bool = False, progress: bool = False,
                desc: str = "render", enabled=None, interruptible: bool = False, stop=None,
-               stream=None):
+               stream=None, classes=None):
     """Run the kernel in fixed passes and sum them (see kernels/render.py).
 
     With ``interruptible``, Ctrl-C (KeyboardInterrupt) ends the render after the last
     finished pass instead of losing it (unless no pass has finished).  With ``stop``
     (a :class:`~flatland.integrators.progressive.StoppingRule`), ``spp`` is ignored:
     passes run until the rule stops them, sized by it, the error it watches being that
-    of the image of all lengths.
+    of the image of all lengths.  ``classes`` (a
+    :class:`~flatland.path_class.ClassSums`) receives the sums split by path class.
 
     Returns ((tech, splat, own, image_splat, cross), spp_done): the sums and moments
     over the passes that ran (see kernels/render.py ``render_pass``; passes joined by
@@ -189,12 +195,14 @@ def run_passes(sd, kmin: int, kmax: int, spp: int, seed: int, heuristic: int = 0
         for offset, n in passes:
             tech, splat, own, image_splat, cross, bad = render_pass(
                 sd, kmin, kmax, n, offset, seed, n_chunks, heuristic, float(beta), independent,
-                enabled, stream)
+                enabled, stream, classes=classes)
             if bad.sum():
                 raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                    "estimates; please report the scene and settings")
             part = (tech, splat, own, image_splat, cross)
             totals = part if totals is None else join_passes(totals, done, part, n, P)
+            if classes is not None:
+                classes.commit()
             done += n
             if bar is not None:
                 bar.update(n)
@@ -285,7 +293,8 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
                       beta: float = 2.0, progress: bool = False, compiled=None,
                       independent: bool = False, techniques=None,
                       interruptible: bool = False, seconds=None, until=None, max_spp=None,
-                      clock=None, sampler: str = "independent", replicas=None) -> TechniqueImages:
+                      clock=None, sampler: str = "independent", replicas=None,
+                      classes: bool = False) -> TechniqueImages:
     """Every technique of path length ``length``: unweighted, MIS-weighted, combined.
 
     Each pixel gets ``spp`` camera sub-paths and as many light sub-paths; every
@@ -298,7 +307,9 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     used ("pt", "lt" or a callable (k, s) → bool; see :func:`technique_mask`);
     ``compiled`` reuses a ``compile_scene(scene)``; ``progress`` shows a bar;
     ``interruptible``: Ctrl-C keeps the passes already finished (``extra["interrupted"]``
-    is then True, and ``spp`` says how many samples are behind the images).
+    is then True, and ``spp`` says how many samples are behind the images);
+    ``classes``: also split every image by path class (``result.classes``, a
+    :class:`~flatland.path_class.PathClasses`; slower, and the other images unchanged).
     ``seconds``, ``until``, ``max_spp``, ``clock``: render to a budget or a target
     instead of ``spp`` (see :func:`render_bpt`; ``extra["stopped_by"]`` says which
     ended it).  ``sampler``, ``replicas``: see :func:`render_bpt`.
@@ -307,7 +318,7 @@ def render_techniques(scene: Scene, length: int, spp: int = 16, seed: int = 0, m
     check_settings(length, spp, seed)
     return render_bpt(scene, length, length, spp, seed, mis, beta, progress, compiled,
                       independent, techniques, interruptible, seconds, until, max_spp,
-                      clock, sampler, replicas).lengths[0]
+                      clock, sampler, replicas, classes=classes).lengths[0]
 
 
 def render_lengths(scene: Scene, min_length: int, max_length: int, spp: int = 16,
@@ -322,7 +333,7 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
                independent: bool = False, techniques=None,
                interruptible: bool = False, seconds=None, until=None, max_spp=None,
                clock=None, sampler: str = "independent", replicas=None,
-               _stream=None) -> BPTImages:
+               classes: bool = False, _stream=None) -> BPTImages:
     """Bidirectional path tracing of lengths min_length … max_length.
 
     With sub-path reuse (the default), one camera and one light sub-path per sample
@@ -332,7 +343,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     (see :func:`technique_mask`; ``"pt"`` is a path tracer with next-event
     estimation): MIS then combines the enabled ones only, and the others' images
     are zero.  ``interruptible``: Ctrl-C keeps the passes already finished
-    (``interrupted`` and ``spp`` of the result say so).
+    (``interrupted`` and ``spp`` of the result say so).  ``classes``: each length's
+    images split by path class as well (``TechniqueImages.classes``).
 
     To a budget or a target (integrators/progressive.py): with ``seconds`` (of
     rendering) and/or ``until`` (a relative error of the image of all lengths, such
@@ -355,6 +367,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
         if seconds is not None or until is not None:
             raise SceneError("sampler", "--seconds and --until take the independent sampler (a "
                              "sobol render's error comes from its replicas, known at the end)")
+        if classes:
+            raise SceneError("sampler", "--classes takes the independent sampler")
         from ..kernels.rng import sobol_stream
         sd = compiled if compiled is not None else compile_scene(scene)
         runs = [render_bpt(scene, min_length, max_length, spp // R, seed, mis, beta, progress, sd,
@@ -371,9 +385,14 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
     P = sd.cam_pixels
     start = time.perf_counter()
     enabled = technique_mask(max_length, techniques)
+    sums = None
+    if classes:
+        from ..kernels.render import _threads
+        from ..path_class import class_sums
+        sums = class_sums(scene, min_length, max_length, P, 2 * _threads())
     (tech, splat, own, image_splat, cross), done = run_passes(
         sd, min_length, max_length, spp, seed, heuristic, beta, independent, progress,
-        enabled=enabled, interruptible=interruptible, stop=stop, stream=_stream)
+        enabled=enabled, interruptible=interruptible, stop=stop, stream=_stream, classes=sums)
     took = time.perf_counter() - start
     if stop is None:
         interrupted, stopped_by = done < spp, "spp"
@@ -403,7 +422,8 @@ def render_bpt(scene: Scene, min_length: int, max_length: int, spp: int = 16, se
             scene=scene.name, length=k, spp=spp, seed=seed, s=s, t=t,
             unweighted=est[0], unweighted_stderr=est[1], weighted=est[2], weighted_stderr=est[3],
             image=image, image_stderr=image_err, can_sample=obstacle == CAN_SAMPLE, obstacle=obstacle,
-            samples=samples, mis=mis, beta=float(beta), seconds=took, extra=dict(extra)))
+            samples=samples, mis=mis, beta=float(beta), seconds=took, extra=dict(extra),
+            classes=None if sums is None else sums.result(scene, k, spp, samples, enabled[k, :S])))
     Kn = max_length - min_length + 1
     image, image_err = combined_image(own[0, Kn], own[1, Kn], image_splat[0, Kn], image_splat[1, Kn],
                                       cross[:, Kn], spp, P)

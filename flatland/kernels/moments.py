@@ -98,3 +98,9 @@ def shifted_m2(s, q, k, m, n):
         return 0.0
     d = s - n * k          # Σ (x − k) over all n samples: each zero gives −k
     return max(q + (n - m) * k * k - d * d / n, 0.0)
+
+
+def m2_from_squares(s, sq, n):
+    """M2 from a sum and a sum of squares, Σx² − (Σx)²/n (≥ 0): for sums kept the old
+    way (the opt-in path classes), with their cancellation below ~1e-8 of the mean."""
+    return np.maximum(sq - s * s / n, 0.0)
