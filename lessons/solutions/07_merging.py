@@ -406,7 +406,8 @@ sdf = compile_scene(furnace)
 P, k = sdf.cam_pixels, 3
 floor_seg, right_seg, ceiling_seg = 0, 1, 2
 lamp = int(sdf.seg_light[floor_seg])
-counts = np.array([Technique(k, q).sample_count(P) for q in range(k + 2)])
+counts = np.array([Technique(k, q).sample_count(P) for q in range(k + 2)])   # n_s: P if t ≤ 1
+n_light_furnace = Technique.merge(k, 1).sample_count(P)                        # N_L = P
 
 
 def furnace_path(d):
@@ -424,14 +425,14 @@ def all_weights(path, radius, n_light):
 
 edges = np.geomspace(0.6, 1e-4, 40)
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
-labels = [f"s = {q}, t = {k + 1 - q}" for q in range(k + 2)] + [f"merge at x_{i}" for i in range(1, k)]
+labels = [Technique(k, q).label for q in range(k + 2)] + [Technique.merge(k, i).label for i in range(1, k)]
 for ax, radius in zip(axes, (0.002, 0.05)):
-    w = np.array([all_weights(furnace_path(d), radius, P) for d in edges])
+    w = np.array([all_weights(furnace_path(d), radius, n_light_furnace) for d in edges])
     for j, label in enumerate(labels):
         if w[:, j].any():
             ax.loglog(edges * math.sqrt(2), w[:, j], ls="--" if "merge" in label else "-", label=label)
     ax.set_xlabel("connection length ‖x₁ − x₂‖")
-    ax.set_title(f"VCM weights, r = {radius:g}, N_L = P = {P}")
+    ax.set_title(f"VCM weights, r = {radius:g}, N_L = P = {n_light_furnace}")
     sums = w.sum(axis=1)
     print(f"r = {radius}: weights sum to 1 within {np.abs(sums - 1).max():.1e}; at the shortest edge "
           + ", ".join(f"{lab} {v:.3f}" for lab, v in zip(labels, w[-1]) if v > 0))
@@ -458,12 +459,17 @@ lc.show(fig, "vcm_weights")
 
 # %%
 pool_delta = np.array([False, True, False, True, False])          # L S D S E
-never = np.zeros(6, bool)                                         # s = 0 … 5: none can sample it
+can = np.array([Technique(4, q).can_sample(pool_delta, True, True) for q in range(6)])   # point light, pinhole
+print("connections that can sample it:", [Technique(4, q).label for q in range(6) if can[q]] or "none",
+      "— merging:", [t.label for t in (Technique.merge(4, i) for i in (1, 2, 3))
+                     if t.can_sample(pool_delta, True, True)])
+P_pool = 128
+counts_pool = np.array([Technique(4, q).sample_count(P_pool) for q in range(6)])
 rng = np.random.default_rng(11)
 for radius in (0.001, 0.1):
-    pf, pr = np.exp(rng.normal(0, 2, 5)), np.exp(rng.normal(0, 2, 5))
-    counts5 = np.array([Technique(4, q).sample_count(128) for q in range(6)])
-    w_merge = vcm_weight("merge", 2, pf, pr, pool_delta, never, counts5, radius, 128)
+    pf, pr = np.exp(rng.normal(0, 2, 5)), np.exp(rng.normal(0, 2, 5))     # any densities
+    w_merge = vcm_weight("merge", 2, pf, pr, pool_delta, can, counts_pool, radius,
+                         Technique.merge(4, 2).sample_count(P_pool))
     print(f"L S D S E, point light, pinhole, r = {radius}: weight of merging at the bottom = {w_merge}")
 
 # %% [markdown]
