@@ -23,7 +23,7 @@ from test_lessons import SOLVED
 # ------------------------------------------------------------------ 7.1 merge_estimate
 
 def _merge(norm=lambda r: 2 * r, n_l=True, specular=True, side=True, f=0.5, cosine=0,
-           found=False, support=1.0, squared=False, mutate=False, float32=False):
+           found=False, support=1.0, squared=False, mutate=False, float32=False, front=False):
     """A merge_estimate with one mistake (the defaults are the right answer)."""
     def fn(z, n_z, w_z, albedo, spec, beta_camera, ys, w_ys, betas, radius, n_light):
         if spec and specular:
@@ -34,7 +34,9 @@ def _merge(norm=lambda r: 2 * r, n_l=True, specular=True, side=True, f=0.5, cosi
         else:
             d = np.hypot(ys[:, 0] - z[0], ys[:, 1] - z[1])
         near = (d * d < radius) if squared else (d < support * radius)
-        if side:
+        if front:                                     # both on the front, as if one-sided
+            near &= (w_ys @ n_z > 0) & (w_z @ n_z > 0)
+        elif side:
             near &= (w_ys @ n_z) * (w_z @ n_z) > 0
         weight = betas * np.abs(w_ys @ n_z) ** cosine
         count = max(int(near.sum()), 1) if found else (n_light if n_l else 1)
@@ -61,6 +63,7 @@ MERGE_MISTAKES = [
     ("a cosine at z multiplied", _merge(cosine=1), r"multiply by the cosine at z"),
     ("a cosine at z divided", _merge(cosine=-1), r"divide by the cosine at z"),
     ("the sides ignored", _merge(side=False), r"other side of the surface are merged"),
+    ("the front side only", _merge(front=True), r"only where both .* on the front"),
     ("f = ρ/π", _merge(f=1 / math.pi), r"ρ/π, the 3D Lambertian"),
     ("f = ρ", _merge(f=1.0), r"twice the right answer.*you take f_s = ρ.*ρ/2"),
     ("f = ρ/4 (a stray 1/2)", _merge(f=0.25), r"half the right answer"),
@@ -112,7 +115,8 @@ PDF_MISTAKES = [
 # ------------------------------------------------------------------ 7.3 vcm_weight
 
 def _vcm(eta=lambda r, n: 2 * r * n, density="fwd", specular=False, ends=False, merging=True,
-         connections=True, counts_used=True, direct=False, float32=False, mutate=False):
+         connections=True, counts_used=True, direct=False, float32=False, mutate=False,
+         use_can=True):
     """A vcm_weight with one mistake (the defaults are the right answer), by ratios to
     connection ``index`` as lesson 5 builds them, or by direct products (``direct``)."""
     def fn(kind, index, p_fwd, p_rev, delta, can_sample, counts, radius, n_light):
@@ -132,7 +136,8 @@ def _vcm(eta=lambda r, n: 2 * r * n, density="fwd", specular=False, ends=False, 
             for s in range(index - 1, -1, -1):
                 ratio[s] = ratio[s + 1] * pr[s] / pf[s]
         n = counts if counts_used else np.ones(k + 2)
-        conn = np.where(can_sample, n * ratio, 0.0) if connections else np.zeros(k + 2)
+        able = can_sample if use_can else np.ones(k + 2, bool)
+        conn = np.where(able, n * ratio, 0.0) if connections else np.zeros(k + 2)
         e = eta(radius, n_light)
         merge = np.zeros(k + 1)
         lo, hi = (0, k) if ends else (1, k - 1)
@@ -174,6 +179,7 @@ VCM_MISTAKES = [
     ("BPT weights (merging left out)", _vcm(merging=False), r"merging techniques are left out"),
     ("BPM weights (connections left out)", _vcm(connections=False), r"connections are left out"),
     ("connection counts ignored", _vcm(counts_used=False), r"sample counts are ignored"),
+    ("can_sample ignored", _vcm(use_can=False), r"connections that cannot sample the path get weight"),
     ("direct products overflow", _vcm(direct=True), r"units 1e±120 times smaller"),
     ("float32", _vcm(float32=True), r"single precision"),
     ("mutating p_fwd", _vcm(mutate=True), r"changes its input p_fwd"),

@@ -46,13 +46,15 @@ def reference_merge_estimate(z, n_z, w_z, albedo, specular, beta_camera, ys, w_y
 
 
 def _merge_variant(case, norm="2r", support=1.0, n_l=True, found=False, side=True, f=0.5,
-                   cosine=0, squared=False):
+                   cosine=0, squared=False, front=False):
     """The merging estimate of ``case`` with one mistake (the defaults are the right answer)."""
     r = case["radius"]
     d, same, cos_y, betas = case["d"], case["same"], case["cos_y"], case["betas"]
     inside = (d ** 2 < r) if squared else (d < support * r)
     if side:
         inside = inside & same
+    if front:
+        inside = inside & case["front"]
     total = float(np.sum((betas * cos_y ** cosine)[inside]))
     length = {"2r": 2 * r, "pi r2": math.pi * r * r, "r": r, "4r": 4 * r, "1": 1.0}[norm]
     count = (int(inside.sum()) or 1) if found else (case["n_light"] if n_l else 1)
@@ -93,7 +95,8 @@ def _merge_cases():
             specular=bool(c % 9 == 4), beta_camera=float(np.exp(rng.uniform(-1.5, 1.5))),
             ys=ys, w_ys=w_ys, betas=betas, radius=radius,
             n_light=int(rng.integers(20, 5000)),
-            d=np.abs(u), same=(w_ys @ n) * float(w_z @ n) > 0, cos_y=np.abs(w_ys @ n)))
+            d=np.abs(u), same=(w_ys @ n) * float(w_z @ n) > 0, cos_y=np.abs(w_ys @ n),
+            front=(w_ys @ n > 0) & (float(w_z @ n) > 0)))
     return cases
 
 
@@ -138,7 +141,7 @@ def check_merge_estimate(merge_estimate) -> None:
     Diagnoses: πr² for 2r, N_L forgotten, the radius as the kernel's length or as its
     diameter, a support of 2r, d² < r, the found vertices averaged (a per-pixel count)
     instead of N_L, a cosine at z multiplied or divided, ρ/π or ρ for ρ/2, the sides
-    ignored, merging at a specular vertex, inputs changed; other constant or power-law
+    ignored or the front side only, merging at a specular vertex, inputs changed; other constant or power-law
     factors of r, N_L, ρ, β^C.
     """
     head = "Exercise 7.1 (merge_estimate)"
@@ -197,6 +200,9 @@ def check_merge_estimate(merge_estimate) -> None:
         (dict(side=False), "light vertices on the other side of the surface are merged: a light "
          "vertex that arrived from the back of the segment does not light the side the camera "
          "sees (f_s = 0 across a Lambertian surface)."),
+        (dict(side=False, front=True), "you merge only where both the light vertex's direction and "
+         "the camera's lie on the front of the surface (n · w > 0): a Lambertian surface scatters "
+         "from both sides; what counts is that the two lie on the same side, front or back."),
         (dict(f=1 / math.pi), "the BSDF is ρ/π, the 3D Lambertian BRDF: in the plane f_s = ρ/2 "
          "(∫ cos θ dθ = 2)."),
     ]
@@ -378,6 +384,8 @@ def _log_terms(pf, pr, delta, can, counts, radius, n_light, variant=None):
     with np.errstate(invalid="ignore"):
         log_conn = cf + cr
     n_c = np.ones(k + 2) if v.get("no_counts") else np.asarray(counts, float)
+    if v.get("no_can"):
+        can = np.isfinite(log_conn)
     conn = np.where(can, np.log(n_c) + np.where(can, log_conn, 0.0), -np.inf)
     eta = {"2r N": 2 * radius * n_light, "pi r2 N": math.pi * radius ** 2 * n_light,
            "2r": 2 * radius, "N": float(n_light), "r N": radius * n_light,
@@ -481,7 +489,7 @@ def check_vcm_weight(vcm_weight) -> None:
     r divided by c: the same weights, path densities beyond a float's range).
     Diagnoses: η = πr² N_L, 2r (no N_L), N_L (no 2r), r N_L or 4r N_L, inverted; the merging
     density with p←(x_i) or with no density at x_i, or relative to s = i + 1; merging at a
-    specular vertex or at the end points x_0, x_k; merging or connections left out of the sum
+    specular vertex or at the end points x_0, x_k; can_sample ignored; merging or connections left out of the sum
     (BPT, BPM); the connections' counts ignored; overflow; float32; weights not summing to 1.
     """
     head = "Exercise 7.3 (vcm_weight)"
@@ -553,6 +561,9 @@ def check_vcm_weight(vcm_weight) -> None:
          "(lesson 5); under VCM every merging at a non-specular inner vertex competes too."),
         ({"no_conn": True}, "the connections are left out of the sum: these are BPM's weights (merging "
          "only); under VCM every connection that can sample the path competes too."),
+        ({"no_can": True}, "connections that cannot sample the path get weight: a connection at a "
+         "delta vertex has a finite 'pdf' made of the delta's probabilities, but never produces "
+         "the path (lesson 6) — leave out every s' with can_sample[s'] False."),
         ({"no_counts": True}, "the connections' sample counts are ignored: light tracing (t ≤ 1) takes "
          "counts[s'] = P samples per pixel sample, the others one (lesson 5)."),
     ]
