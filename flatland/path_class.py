@@ -128,6 +128,11 @@ class PathClasses:
     and the combined image (to rounding).  ``obstacle[s, c]``: why technique s cannot
     sample class c (a ``kernels.technique`` code; CAN_SAMPLE if it can).  ``specular``
     names the scene's S vertices in the reasons.
+
+    A class does not say which light x_0 is on.  In a scene with point lights and
+    segment lights (``mixed_lights``) s = 0 can sample every class through the segment
+    lights but misses the point lights' part of each, which the class split cannot
+    show: :meth:`summary` says so, and :meth:`missing_share` leaves that part out.
     """
 
     length: int
@@ -176,13 +181,15 @@ class PathClasses:
         at x₁); … — 40 % of the image", the largest missing classes first (at most
         ``limit`` named); None if it misses no class that carries light."""
         rows = [r for r in self.cannot_sample(s, pixel) if r[2] > 0]
+        point = (" and the point lights' part of every class (a camera path cannot hit a "
+                 "point light)") if s == 0 and self.mixed_lights else ""
         if not rows:
-            return None
+            return f"cannot sample{point[4:]}" if point else None
         parts = [f"{n} ({percent(sh)}: {why})" for n, why, sh in rows[:limit]]
         more = f" and {len(rows) - limit} more" if len(rows) > limit else ""
         where = "the image" if pixel is None else f"pixel {pixel}"
         return (f"cannot sample {'; '.join(parts)}{more} — "
-                f"{percent(sum(r[2] for r in rows))} of {where}")
+                f"{percent(sum(r[2] for r in rows))} of {where}{point}")
 
     @staticmethod
     def combine(parts) -> "PathClasses":

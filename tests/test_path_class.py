@@ -228,3 +228,16 @@ def test_every_obstacle_has_a_class_sentence():
     assert set(CLASS_REASONS) == set(PATH_REASONS)
     for code in CLASS_REASONS:
         assert Technique(3, 2).class_reason(code, "the mirror")
+
+
+def test_point_and_segment_lights_say_what_s0_misses():
+    """A class does not say which light a path starts on: with point and segment lights,
+    s = 0 misses the point lights' part of every class, and its summary says so."""
+    from flatland import PointLight
+    from dataclasses import replace
+    room = glass_mirror_room(pixels=16)
+    mixed = replace(room, lights=[PointLight((0.5, 0.6), intensity=0.5, name="bulb")])
+    c = render_techniques(mixed, length=2, spp=16, seed=1, classes=True).classes
+    assert c.mixed_lights
+    assert "the point lights' part of every class" in c.summary(0)
+    assert not render_techniques(room, length=2, spp=16, seed=1, classes=True).classes.mixed_lights
