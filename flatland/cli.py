@@ -3,6 +3,9 @@
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--classes] [--quiet]
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
     flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
+    flatland view SCENE --out plane.png|plane.npz [--length K | --max-length K] [--by-length]
+                  [--what fluence|importance|both] [--paths N] [--extent X0 X1 Y0 Y1]
+                  [--size W H] [--seed S]
     flatland scenes                      # list the built-in scenes
 
 SCENE is a ``.toml`` file or the name of a built-in scene.  Bad input ends in one
@@ -94,6 +97,26 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--quick", action="store_true", help="small sample counts (under 2 minutes)")
     g.add_argument("--seed", type=int, default=0, help="random seed, default 0")
 
+    v = sub.add_parser("view", help="the plane lit: the fluence of the whole plane (or the "
+                       "camera's importance), from light paths rasterized along every ray")
+    v.add_argument("scene", help="a .toml scene file or a built-in scene name")
+    v.add_argument("--out", "-o", required=True, help="output file: .png (pictures) or .npz (arrays)")
+    v.add_argument("--length", "-k", type=int, default=None,
+                   help="only paths of this length (edges); default: every length up to --max-length")
+    v.add_argument("--max-length", "-K", type=int, default=6, help="longest path length, default 6")
+    v.add_argument("--by-length", action="store_true",
+                   help="one picture per length k = 1 … K (in the .npz: <kind>_by_length)")
+    v.add_argument("--what", default="fluence", choices=["fluence", "importance", "both"],
+                   help="the light's fluence, the camera's importance, or both; default fluence")
+    v.add_argument("--paths", "-n", type=int, default=10 ** 6,
+                   help="light (or camera) sub-paths per picture, default 1000000")
+    v.add_argument("--extent", type=float, nargs=4, default=None, metavar=("X0", "X1", "Y0", "Y1"),
+                   help="the world rectangle shown, default: the scene's bounds")
+    v.add_argument("--size", type=int, nargs=2, default=None, metavar=("W", "H"),
+                   help="cells across and down, default 512 across (the height from the extent)")
+    v.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    v.add_argument("--quiet", "-q", action="store_true", help="print nothing")
+
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
 
@@ -133,9 +156,9 @@ class _Compiling:
     """Says, once, that the first run compiles the kernels, and counts the seconds on a
     terminal while it does (nothing if the kernels are cached or ``quiet``)."""
 
-    def __init__(self, quiet: bool):
+    def __init__(self, quiet: bool, kernel: str = "render.render_chunks"):
         from .kernels import compiled
-        self.active = not quiet and not compiled()
+        self.active = not quiet and not compiled(kernel)
         self._stop = None
 
     def __enter__(self):
@@ -305,10 +328,51 @@ def _print_classes(result, scene):
         print(f"    {c.names[i]:{2 * c.length + 3}} {percent(share[i]):>5}{note}")
 
 
+def _view(args) -> int:
+    import numpy as np
+
+    from . import load_scene
+    from .integrators.plane import check_settings, render_plane
+    from .output import save_plane
+
+    _check_out(args.out)
+    if args.length is not None and args.by_length:
+        raise SceneError("--by-length", "--length K shows one length: drop one of the two")
+    kmin, kmax = (args.length, args.length) if args.length is not None else (1, args.max_length)
+    if args.length is not None and not 1 <= args.length <= 64:
+        raise SceneError("--length", f"must be a whole number 1 … 64, got {args.length}")
+    scene = load_scene(args.scene)
+    whats = ["fluence", "importance"] if args.what == "both" else [args.what]
+    settings = dict(min_length=kmin, max_length=kmax, paths=args.paths, size=args.size,
+                    extent=args.extent, seed=args.seed, by_length=args.by_length)
+    for what in whats:   # every setting checked before any work
+        check_settings(scene, what, **settings)
+    with _Compiling(args.quiet, "plane.plane_batch"):
+        results = [render_plane(scene, what, **settings) for what in whats]
+    save_plane(results, args.out, scene)
+    if not args.quiet:
+        r0 = results[0]
+        H, W = r0.image.shape
+        X0, X1, Y0, Y1 = r0.extent
+        print(f"{scene.name}: {W} × {H} cells over [{X0:g}, {X1:g}] × [{Y0:g}, {Y1:g}], lengths "
+              f"{kmin}…{kmax}, {r0.paths:,} paths each, seed {r0.seed}, "
+              f"{sum(r.seconds for r in results):.2f} s")
+        for r in results:
+            unit = "W·m⁻¹" if r.what == "fluence" else "m⁻¹"
+            lit = r.image > 0
+            rel = np.median(r.stderr[lit] / r.image[lit]) if lit.any() else 0.0
+            print(f"  {r.what}: mean over the extent {r.image.mean():.5g} {unit}, largest "
+                  f"{r.image.max():.4g}; median relative standard error of a lit cell "
+                  f"{100 * rel:.2g} %")
+        print(f"wrote {args.out}")
+    return 0
+
+
 #: the parameters of the Python API that errors name, and the flags they come from here
 _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
           "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
-          "technique": "--technique", "pixels": "--pixels", "classes": "--classes"}
+          "technique": "--technique", "pixels": "--pixels", "classes": "--classes",
+          "paths": "--paths", "extent": "--extent", "size": "--size", "what": "--what"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -330,6 +394,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "figures":
             from .figures.gallery import run_cli as figures_run
             return figures_run(args)
+        if args.command == "view":
+            return _view(args)
         if args.command == "scenes":
             from . import builtin_names
             print("\n".join(builtin_names()))

@@ -159,3 +159,31 @@ def save_result(result, path: str | Path) -> Path:
         return _write_atomically(path, lambda f: image.save(f, format="PNG"))
     from .errors import SceneError
     raise SceneError("--out", f"unknown output type {path.suffix!r}: use .npz or .png")
+
+
+def save_plane(results, path: str | Path, scene) -> Path:
+    """Write ``flatland view``'s pictures of the plane (:class:`~flatland.integrators.plane.
+    PlaneImages`, one per kind: fluence, importance) as .npz arrays or a .png figure.
+
+    In the .npz, per kind (``fluence`` or ``importance``): ``<kind>`` [H, W] over the
+    lengths asked for, ``<kind>_stderr``, and with ``--by-length`` ``<kind>_by_length``
+    [lengths, H, W] and its ``_stderr``; then ``extent`` (X0, X1, Y0, Y1), ``length``
+    (the path lengths included), ``paths``, ``seed``, ``batches``, ``seconds``.  Cell
+    (i, j) is centred at x = X0 + (j + ½)Δx, y = Y1 − (i + ½)Δy (row 0 at the top).
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        r0 = results[0]
+        data = {"extent": np.array(r0.extent), "length": np.array(r0.lengths),
+                "paths": r0.paths, "seed": r0.seed, "batches": r0.batches,
+                "seconds": sum(r.seconds for r in results)}
+        for r in results:
+            data[r.what] = r.image
+            data[r.what + "_stderr"] = r.stderr
+            if r.by_length is not None:
+                data[r.what + "_by_length"] = r.by_length
+                data[r.what + "_by_length_stderr"] = r.by_length_stderr
+        return _write_atomically(path, lambda f: np.savez_compressed(f, **data))
+    from .figures.plane import view_figure
+    image = view_figure(scene, results)
+    return _write_atomically(path, lambda f: image.save(f, format="PNG"))

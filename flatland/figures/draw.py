@@ -127,7 +127,7 @@ def finish(canvas: Image.Image, tf: Transform) -> Image.Image:
 
 def draw_scene(scene: Scene, size=(800, 600), view=None, supersample: int = 4,
                margin: float = 16, background=BACKGROUND, camera: bool = True,
-               lights: bool = True, wedge_length: float | None = None):
+               lights: bool = True, wedge_length: float | None = None, backdrop=None):
     """Draw the scene; returns (canvas, transform).
 
     The canvas is ``supersample`` × ``size``; draw paths on it with
@@ -135,11 +135,14 @@ def draw_scene(scene: Scene, size=(800, 600), view=None, supersample: int = 4,
     xmax, ymax) picks a world window (default: the whole scene and the camera),
     which lets a figure show a close-up (an inset) with the same styles.
     ``wedge_length`` is the length of the camera's fov wedge in world units
-    (default: 13 % of the scene's diagonal).
+    (default: 13 % of the scene's diagonal).  ``backdrop`` = (image, (X0, X1, Y0, Y1)):
+    a picture of that world rectangle (e.g. the plane's fluence) laid under the scene.
     """
     view = scene_view(scene) if view is None else view
     tf = make_transform(view, size, supersample, margin)
     canvas = Image.new("RGBA", tf.canvas_size(), tuple(background) + (255,))
+    if backdrop is not None:
+        _paste_backdrop(canvas, tf, *backdrop)
     lo, hi = scene.bounds()
     diag = float(np.hypot(*(hi - lo)))
 
@@ -197,6 +200,14 @@ def draw_scene(scene: Scene, size=(800, 600), view=None, supersample: int = 4,
             clear += [tuple(wedge[0] + (end - wedge[0]) * u) for u in (0.35, 0.7, 1.0)]
     from dataclasses import replace
     return canvas, replace(tf, keep_clear=tuple(clear))
+
+
+def _paste_backdrop(canvas, tf, image, extent):
+    """``image`` stretched over the world rectangle ``extent`` = (X0, X1, Y0, Y1)."""
+    X0, X1, Y0, Y1 = extent
+    (x0, y0), (x1, y1) = tf.canvas(np.array([[X0, Y1], [X1, Y0]]))
+    w, h = max(1, int(round(x1 - x0))), max(1, int(round(y1 - y0)))
+    canvas.paste(image.convert("RGB").resize((w, h), Image.BILINEAR), (int(round(x0)), int(round(y0))))
 
 
 def _front_normal(a, b) -> np.ndarray:

@@ -25,6 +25,13 @@ Recorded per vertex i:
 * ``I_DELTA``: 1 if scattering at the vertex is a Dirac delta (mirror,
   dielectric) — an explicit flag, not inferred from a zero pdf.
 
+The ray that ends a walk by leaving the scene (it hits nothing) is recorded too, in
+the row after the last vertex, when there is one: ``vi[n, I_KIND] = ESCAPED``, with
+``F_WX``, ``F_WY`` pointing back along it (toward vertex n−1) and ``F_BETA`` the
+throughput it carries; a walk that ends otherwise marks that row ``NO_VERTEX``.  Only
+the plane view (kernels/plane.py) reads it: an escaping ray still lights the plane on
+its way out (a point light in empty space lights it through escaping rays alone).
+
 For t = 0 (a light sub-path that enters a thin lens) the light walk also records,
 for each ray n, whether it met the lens before any surface: ``lf[n]`` holds the
 contribution β_n W_e, the lens point and its area pdf, ``li[n]`` the pixel.
@@ -53,6 +60,8 @@ NI = 5
 CAMERA_VERTEX = 0
 LIGHT_VERTEX = 1
 SURFACE_VERTEX = 2
+ESCAPED = 3      # the row after the last vertex: the ray that left the scene
+NO_VERTEX = -1   # the row after the last vertex: the walk ended without escaping
 # Constants passed as arguments go through np.int64(…): numba would otherwise compile
 # the callee once for each literal value (Literal[int](0), Literal[int](1), …).
 NO_SEGMENT = np.int64(-1)
@@ -102,7 +111,8 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_angle, mod
 
     ``beta`` is the throughput carried by the ray, ``pdf_angle`` the plane-angle pdf
     (or discrete probability, after a delta vertex) with which w was chosen.
-    Returns the number of vertices.
+    Returns the number of vertices n; row n, if n < max_vertices, records how the walk
+    ended (``ESCAPED`` or ``NO_VERTEX``, see the module docstring).
     """
     record_lens = mode == IMPORTANCE and lf.shape[0] > 0
     while n < max_vertices:
@@ -119,6 +129,10 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_angle, mod
                 lf[n, L_PDF_AREA] = angle_to_area(pdf_angle, abs(wx * sd.cam_dir[0] + wy * sd.cam_dir[1]), tl)
                 li[n] = pix
         if seg < 0:
+            vf[n, F_WX] = -wx
+            vf[n, F_WY] = -wy
+            vf[n, F_BETA] = beta
+            vi[n, I_KIND] = ESCAPED
             break
         nx, ny = sd.seg_n[seg, 0], sd.seg_n[seg, 1]
         m = sd.seg_mat[seg]
@@ -142,6 +156,7 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_angle, mod
         wox, woy = -wx, -wy
         nwx, nwy, weight, pdf, delta = bsdf_sample(sd, m, nx, ny, wox, woy, mode, state)
         if not weight > 0.0:
+            vi[n, I_KIND] = NO_VERTEX
             break
         # density of going back: vertex p sampled from this vertex along −w
         if delta:
