@@ -11,6 +11,8 @@ Printed, never asserted (speed targets live here, not in tests):
 * the cost of all techniques of length k as k grows (2 … 32), and its log-log slope
   (ratio-based MIS is O(k) per technique, O(k²) for all of them);
 * the speed-up from one thread to all threads;
+* the plane view: a 512 × 512 fluence picture of the Cornell box from 10⁶ light paths
+  (:mod:`.plane`);
 * start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
   a warm run of ``flatland render cornell --length 4``, with peak memory, and the
   peak memory of a 512-pixel render.
@@ -193,13 +195,14 @@ def startup() -> dict:
 
 
 def run(quick: bool = False, progress: bool = True) -> dict:
-    from . import raycast
+    from . import plane, raycast
     steps = [("raycast", lambda: raycast.run(quick)),
              ("techniques", lambda: technique_throughput(quick=quick,
                                                          lengths=(2, 4) if quick else (2, 4, 8, 16))),
              ("length_scaling", lambda: length_scaling(quick=quick,
                                                        lengths=(2, 4, 8, 16) if quick else (2, 4, 8, 16, 32))),
              ("threads", lambda: thread_speedup(quick=quick)),
+             ("plane", lambda: plane.run(quick)),
              ("startup", startup)]
     results = {"machine": machine(), "quick": quick}
     for name, fn in steps:
@@ -240,6 +243,9 @@ def report(r: dict) -> str:
               + (f"; CPU-time efficiency {th['cpu_efficiency']:.2f} (1 = no extra work), "
                  f"load average {th['loadavg'][0]} before, {th['loadavg'][1]} after"
                  if th.get("cpu_efficiency") else "")]
+    if "plane" in r:
+        from . import plane
+        lines += ["", plane.report(r["plane"])]
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
