@@ -9,7 +9,9 @@ Topics (each has ``write(out_dir, quick, seed)`` or, for :mod:`.techniques`,
 * :mod:`.techniques`: the table of techniques, every technique of one path, and the
   singularity that MIS cancels;
 * :mod:`.sds`: specular–diffuse–specular paths, which no connection samples;
-* :mod:`.speed`: error against samples and against time.
+* :mod:`.speed`: error against samples and against time;
+* :mod:`.plane`: the plane lit (fluence by length, the camera's importance, the SDS
+  problem in one picture).
 
 Shared by them: :mod:`.page` (colours, font, text, matplotlib figures on the page),
 :mod:`.strips` (1D images as strips, the cannot-sample hatch), :mod:`.draw` (scene

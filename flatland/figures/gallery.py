@@ -84,6 +84,9 @@ FIGURES: list[FigureModule] = [
                  "others: a connection cannot touch a mirror or glass."),
     FigureModule("sds", "flatland.figures.sds", "write", "Specular–diffuse–specular paths",
                  "The limits of local path sampling: caustics seen through water."),
+    FigureModule("plane", "flatland.figures.plane", "write", "The plane lit: where the light goes",
+                 "The fluence of the whole plane, path length by path length, beside the "
+                 "camera's importance: what the light reaches and what the camera can see."),
     FigureModule("speed", "flatland.figures.speed", "write", "Sub-path reuse and speed",
                  "Reusing sub-paths buys speed, not robustness."),
 ]

@@ -15,7 +15,10 @@ image where they came from.
 * ``vpl_splotches_glossy.png``: the Cornell box with a glossy tall box (exponent
   1000): few-VPL images next to the converged reference and the equal-cost BPT image,
   as strips and as curves (a 1D image is a curve: splotches are smooth bumps, noise is
-  jagged);
+  jagged); on the left the course's instant-radiosity slide: the VPLs of set 1 drawn in
+  the scene, sized by their power (step 1, distribute), above the fluence of the light
+  they stand for (the light leaving the surfaces, k = 2 … 3 in the plane view), which
+  the camera rays then gather (step 2);
 * ``vpl_splotches_corners.png``: the same for the diffuse Cornell box, whose splotches
   sit where VPLs come close to the shaded surfaces (corners);
 * ``vpl_clamping.png``: the bias curve (relative energy lost against the reference,
@@ -34,12 +37,14 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from PIL import Image, ImageDraw
 
 from ..integrators.bpt import render_bpt
-from ..integrators.vpl import render_vpl
+from ..integrators.plane import render_plane
+from ..integrators.vpl import render_vpl, vpl_positions
 from ..scene import Material, Scene, compile_scene
-from .draw import scene_thumbnail
-from .page import pyplot_figure
+from .draw import LIGHT_PATH, draw_scene, finish
+from .page import BACKGROUND, INK, font, pyplot_figure
 from .strips import auto_white, draw_strips
 from .surfaces import label_surfaces, pixel_hits, surface_runs
 
@@ -213,7 +218,16 @@ def compute(scene: Scene, key: str, quick: bool, seed: int) -> dict:
                       str(t): float(np.mean(dark[1 + i] > 2 * dark_se[1 + i])) for i, t in enumerate(thresholds)}},
         "check": check,
     }
-    arrays = dict(ref=R, ref_se=R_se, few=few_images, bpts=bpts, dark=dark, dark_se=dark_se,
+    # the VPLs of set 1 (replica 0 of the few-VPL render) and the fluence they stand for:
+    # VPL y_i emits the light that travels edge i + 1, i.e. plane lengths KMIN − 1 … KMAX − 1
+    vpls = vpl_positions(scene, KMAX, cfg["few_paths"], seed + 21, 0, compiled=sd)
+    fluence = render_plane(scene, "fluence", KMIN - 1, KMAX - 1, 100_000 if quick else 1_000_000,
+                           (160, 160) if quick else (320, 320), (-1.0, 1.0, -1.0, 1.0), seed + 51,
+                           compiled=sd)
+    data["vpl_set_1"] = {"vpls": int(len(vpls["power"])), "light_paths": cfg["few_paths"],
+                         "power_min": float(vpls["power"].min()), "power_max": float(vpls["power"].max()),
+                         "fluence_lengths": [KMIN - 1, KMAX - 1], "fluence_paths": fluence.paths}
+    arrays = dict(vpls=vpls, fluence=fluence, ref=R, ref_se=R_se, few=few_images, bpts=bpts, dark=dark, dark_se=dark_se,
                   thresholds=thresholds, loss=loss, loss_se=loss_se, per_length=per_length)
     return {"data": data, "arrays": arrays}
 
@@ -222,15 +236,47 @@ def compute(scene: Scene, key: str, quick: bool, seed: int) -> dict:
 # the figures
 # =====================================================================================
 
+def instant_radiosity_panels(scene: Scene, vpls: dict, fluence, size=(340, 340)):
+    """The course's instant radiosity slide: the VPLs in the scene, each a dot whose area is
+    its power β^L_i, above the fluence of the light they stand for."""
+    from .plane import auto_white as plane_white, plane_panel
+    canvas, tf = draw_scene(scene, size=size, margin=6)
+    d = ImageDraw.Draw(canvas)
+    beta = vpls["power"]
+    top = float(beta.max()) if len(beta) else 1.0
+    for (x, y), b, v in zip(vpls["position"], beta, vpls["vertex"]):
+        r = tf.px(7.0 * np.sqrt(b / top))
+        cx, cy = tf.canvas((x, y))
+        fill = LIGHT_PATH if v == 1 else (250, 180, 110)
+        d.ellipse([cx - r, cy - r, cx + r, cy + r], fill=fill, outline=(90, 40, 0),
+                  width=max(1, round(tf.px(0.6))))
+    top_pic = finish(canvas, tf)
+    head = 40
+    a = Image.new("RGB", (top_pic.width, top_pic.height + head), BACKGROUND)
+    a.paste(top_pic, (0, head))
+    da = ImageDraw.Draw(a)
+    da.text((4, 2), f"1. distribute: {len(beta)} VPLs of set 1", font=font(15, bold=True), fill=INK)
+    da.text((4, 21), "area ∝ power β; dark: y₁ (k = 3), light: y₂ (k = 4)", font=font(12), fill=INK)
+    white = plane_white([fluence.image])
+    b = plane_panel(scene, fluence.image, fluence.extent, white,
+                    "2. gather: the light they stand for",
+                    f"fluence leaving the surfaces, k = {fluence.min_length}…{fluence.max_length}",
+                    size)
+    out = Image.new("RGB", (max(a.width, b.width), a.height + b.height + 6), BACKGROUND)
+    out.paste(a, (0, 0))
+    out.paste(b, (0, a.height + 6))
+    return out
+
+
 def splotch_figure(scene: Scene, key: str, res: dict):
     d, a = res["data"], res["arrays"]
     sp = d["splotches"]
     P = d["pixels"]
     R = a["ref"]
     runs = surface_runs(scene)
-    fig = pyplot_figure((15, 8.6))
-    gs = fig.add_gridspec(2, 2, width_ratios=[1, 3.3], height_ratios=[1, 2.1], hspace=0.16, wspace=0.1,
-                          left=0.015, right=0.835, top=0.84, bottom=0.07)
+    fig = pyplot_figure((15, 10.6))
+    gs = fig.add_gridspec(2, 2, width_ratios=[1, 3.3], height_ratios=[1, 2.9], hspace=0.1, wspace=0.1,
+                          left=0.015, right=0.835, top=0.865, bottom=0.06)
     what = (f"The tall box is glossy (exponent {GLOSSY_EXPONENT:g}): a spiky BRDF at one end of the "
             "connection makes c = f_s G f_s huge" if key == "glossy"
             else "All diffuse: c = f_s G f_s diverges as a VPL comes close to the shaded point (G = cos cos / r)")
@@ -243,8 +289,9 @@ def splotch_figure(scene: Scene, key: str, res: dict):
              f"{sp['bpt_spp_equal_cost']} spp\n(≈ {sp['bpt_rays_per_sample']} rays per sample, against "
              f"{sp['vpl_rays_per_pixel']:.0f} rays per VPL pixel).  One exposure for all strips.",
              fontsize=10.5, color="#555", va="top")
-    ax0 = fig.add_subplot(gs[:, 0])
-    scene_thumbnail(ax0, scene)
+    ax0 = fig.add_subplot(gs[1, 0])
+    ax0.imshow(np.asarray(instant_radiosity_panels(scene, a["vpls"], a["fluence"])))
+    ax0.set_axis_off()
     white = auto_white([R]) * 1.15
     rows = [(f"reference (BPT, {d['reference']['spp']} spp)", R, f"mean {R.mean():.4f}"),
             (f"VPL, set 1 ({sp['vpls']:.0f} VPLs, unclamped)", a["few"][0], f"mean {a['few'][0].mean():.4f}"),

@@ -80,3 +80,23 @@ def render_vpl(scene: Scene, min_length: int = 2, max_length: int = 4, n_paths: 
                      stderr=stderr, total=totals.mean(axis=0),
                      total_stderr=totals.std(axis=0, ddof=1) / np.sqrt(replicas),
                      replica_images=images, n_vpl=float(n_vpl.mean()), seconds=seconds)
+
+
+def vpl_positions(scene: Scene, max_length: int, n_paths: int, seed: int = 0, replica: int = 0,
+                  compiled=None) -> dict:
+    """The VPLs that :func:`render_vpl` (same ``max_length``, ``n_paths``, ``seed``) distributes
+    in ``replica``: for each VPL y_i (i ≥ 1, on a surface) its position, its vertex index i
+    (it lights paths of length i + 2) and its power β^L_i (W, the flux its sub-path carries
+    to it).  The points y_0 on the light are left out (they are the light itself)."""
+    from ..kernels.subpath import F_BETA, F_PX, F_PY
+    from ..kernels.vpl import vpl_set
+    sd = compiled if compiled is not None else compile_scene(scene)
+    vf, vi, count = vpl_set(sd, seed, replica, n_paths, max_length - 1)
+    pos, power, index = [], [], []
+    for p in range(n_paths):
+        for v in range(1, int(count[p])):
+            pos.append((vf[p, v, F_PX], vf[p, v, F_PY]))
+            power.append(vf[p, v, F_BETA])
+            index.append(v)
+    return {"position": np.array(pos).reshape(-1, 2), "power": np.array(power),
+            "vertex": np.array(index, dtype=int)}

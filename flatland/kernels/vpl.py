@@ -32,6 +32,29 @@ from .subpath import F_BETA, NF, NI, NL, camera_subpath, light_subpath
 from .techniques import connection
 
 
+@numba.njit(cache=True)
+def distribute_vpls(sd, seed, r, maxv, vf, vi, count, lf, li, state):
+    """Step 1 for replica r: light sub-path p (of ≤ maxv vertices) into vf[p], vi[p],
+    count[p] its vertices, from the stream (seed, r, 2⁴⁰ | p); returns the VPLs in all."""
+    total = 0
+    for p in range(vf.shape[0]):
+        seed_stream(state, seed, r, 1 << 40 | p)
+        count[p] = light_subpath(sd, state, maxv, vf[p], vi[p], lf, li)
+        total += count[p]
+    return total
+
+
+@numba.njit(cache=True)
+def vpl_set(sd, seed, r, n_paths, maxv):
+    """The VPLs of replica r, as :func:`vpl_render` distributes them: (vf, vi, count)."""
+    vf = np.zeros((n_paths, maxv, NF))
+    vi = np.zeros((n_paths, maxv, NI), dtype=np.int64)
+    count = np.zeros(n_paths, dtype=np.int64)
+    distribute_vpls(sd, seed, r, maxv, vf, vi, count, np.zeros((maxv, NL)),
+                    np.full(maxv, -1, dtype=np.int64), np.zeros(1, dtype=np.uint64))
+    return vf, vi, count
+
+
 @numba.njit(cache=True, parallel=True)
 def vpl_render(sd, kmin, kmax, n_paths, spp, seed, replicas, clamps):
     """VPL images of lengths kmin … kmax (≥ 2) for every clamping threshold.
@@ -54,12 +77,7 @@ def vpl_render(sd, kmin, kmax, n_paths, spp, seed, replicas, clamps):
     state = np.zeros(1, dtype=np.uint64)
     for r in range(replicas):
         # 1. distribute VPLs
-        total = 0
-        for p in range(n_paths):
-            seed_stream(state, seed, r, 1 << 40 | p)
-            count[p] = light_subpath(sd, state, maxv, vf[p], vi[p], lf, li)
-            total += count[p]
-        n_vpl[r] = total
+        n_vpl[r] = distribute_vpls(sd, seed, r, maxv, vf, vi, count, lf, li, state)
         # 2. + 3. camera rays gather every VPL, pixels in parallel
         for j in numba.prange(P):
             Cf = np.zeros((2, NF))
