@@ -257,7 +257,7 @@ def instant_radiosity_panels(scene: Scene, vpls: dict, fluence, size=(340, 340))
     da = ImageDraw.Draw(a)
     da.text((4, 2), f"1. distribute: {len(beta)} VPLs of set 1", font=font(15, bold=True), fill=INK)
     da.text((4, 21), "area ∝ power β; dark: y₁ (k = 3), light: y₂ (k = 4)", font=font(12), fill=INK)
-    white = plane_white([fluence.image])
+    white = 2 * plane_white([fluence.image])     # a smooth field: keep its shading off white
     b = plane_panel(scene, fluence.image, fluence.extent, white,
                     "2. gather: the light they stand for",
                     f"fluence leaving the surfaces, k = {fluence.min_length}…{fluence.max_length}",
