@@ -103,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("--out", "-o", required=True, help="output file: .png (pictures) or .npz (arrays)")
     v.add_argument("--length", "-k", type=int, default=None,
                    help="only paths of this length (edges); default: every length up to --max-length")
-    v.add_argument("--max-length", "-K", type=int, default=6, help="longest path length, default 6")
+    v.add_argument("--max-length", "-K", type=int, default=None, help="longest path length, default 6")
     v.add_argument("--by-length", action="store_true",
                    help="one picture per length k = 1 … K (in the .npz: <kind>_by_length)")
     v.add_argument("--what", default="fluence", choices=["fluence", "importance", "both"],
@@ -338,7 +338,10 @@ def _view(args) -> int:
     _check_out(args.out)
     if args.length is not None and args.by_length:
         raise SceneError("--by-length", "--length K shows one length: drop one of the two")
-    kmin, kmax = (args.length, args.length) if args.length is not None else (1, args.max_length)
+    if args.length is not None and args.max_length is not None:
+        raise SceneError("--max-length", "--length K shows one length: drop one of the two")
+    kmin, kmax = (args.length, args.length) if args.length is not None else \
+        (1, 6 if args.max_length is None else args.max_length)
     if args.length is not None and not 1 <= args.length <= 64:
         raise SceneError("--length", f"must be a whole number 1 … 64, got {args.length}")
     scene = load_scene(args.scene)

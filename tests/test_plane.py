@@ -242,6 +242,8 @@ def test_view_writes_the_npz_and_the_png(tmp_path, capsys):
     (["--extent", "0", "1", "0", "nan"], "--extent: give four finite numbers"),
     (["--max-length", "0"], "--max-length: must be a whole number 1"),
     (["--length", "2", "--by-length"], "--by-length: --length K shows one length"),
+    (["--length", "2", "--max-length", "4"], "--max-length: --length K shows one length"),
+    (["--length", "0"], "--length: must be a whole number 1"),
     (["--seed", "-1"], "--seed: must be a whole number 0"),
     (["--size", "20000", "20000"], "--size: must be a whole number 1 … 16384"),
     (["--size", "8000", "8000"], "--size: 8000 × 8000 cells is more than"),
@@ -260,3 +262,11 @@ def test_python_api_refuses_bad_settings():
         render_plane(sc, "radiance")
     with pytest.raises(SceneError, match="min_length"):
         render_plane(sc, min_length=4, max_length=3)
+
+
+def test_row_0_is_at_the_top_and_column_0_at_the_left():
+    sc = free_point_light(1.0, at=(-1.5, 1.5))
+    r = render_plane(sc, max_length=1, paths=20_000, size=(20, 20), extent=(-2.0, 2.0, -2.0, 2.0))
+    i, j = np.unravel_index(np.argmax(r.image), r.image.shape)
+    xs, ys = r.centres()
+    assert (i, j) == (2, 2) and abs(xs[j] + 1.5) <= 0.1 and abs(ys[i] - 1.5) <= 0.1
