@@ -1,20 +1,23 @@
 """Numerical stability at the extremes: no NaN or Inf anywhere, and sensible values.
 
-* Connection edges down to 1e-9 of the scene size.  On explicitly constructed paths
-  through a corner whose connection edge shrinks 1e-1 → 1e-9: the kernels' connection
+* Connection edges down to 1e-12 of the scene size.  On explicitly constructed paths
+  through a corner whose connection edge shrinks 1e-1 → 1e-12: the kernels' connection
   factor equals f_s G f_s from the formulas, the fast MIS weights (kernels/mis.py, on
   sub-path arrays built from the path) equal the slow reference, the weight of the
   short ("VPL-like") connection goes to 0 and its MIS-weighted contribution stays
-  bounded.  Renders of a 1 × 1e-9 slot (a furnace: exact answer Le ρ^(k−1)) and of a
-  corner with the camera and a lamp within 1e-9 of the corner.
-* Grazing angles: a camera looking along a floor at 5e-5 rad, lamps at grazing
+  bounded.  Renders of a 1 × 2e-12 slot (a furnace: exact answer Le ρ^(k−1)) and of a
+  corner with the camera and a lamp within 1e-12 of the corner.
+* Grazing angles: a camera looking along a floor at 5e-5 and 5e-10 rad, lamps at grazing
   incidence (diffuse floor against quadrature; glossy floor).
-* Glossy exponent 1e6 in the glossy-plates scene: finite, weights in [0, 1], fast weights
+* Glossy exponents 1e6 and 1e7 in the glossy-plates scene: finite, weights in [0, 1], fast weights
   equal to the reference, and the image equal to its e → ∞ limit (a mirror of
   reflectance ρ|cos θ|, integrated here by ray casting).
-* A segment light shrinking at constant power (lengths 1e-1 … 1e-8), and a polygonal
+* A segment light shrinking at constant power (lengths 1e-1 … 1e-9), and a polygonal
   light shrinking toward the point light it becomes (radius 1e-8).
-* Paths of length 32 in the furnace: Le ρ^31.
+* Paths of length 32 and 64 in the furnace: Le ρ^(k−1).
+* Scene scale 10^±6 (the furnace; the Cornell box against quadrature), dielectric
+  interfaces of ior 1.0001 and 4 from both sides against Fresnel, and a furnace of
+  10^6 segments.
 Every heuristic at every extreme.  Tolerances are 4 standard errors, with two
 documented additions, each a measured or computed quantity rather than a fudge factor:
 ``FP_FLOOR`` (the resolution of the renderer's standard error itself, for estimates
@@ -206,7 +209,7 @@ def fast_weight(sd, X, seg, light, s, path, heuristic, beta=2.0):
                       np.zeros(S, dtype=bool))
 
 
-EDGES = [10.0 ** -e for e in range(1, 10)]          # 1e-1 … 1e-9
+EDGES = [10.0 ** -e for e in range(1, 13)]          # 1e-1 … 1e-12
 
 
 def test_short_connection_edge_weights_vanish_and_contribution_stays_bounded():
@@ -254,7 +257,7 @@ def test_short_connection_edge_weights_vanish_and_contribution_stays_bounded():
     assert c[-1] < 1e-6 * c[0], msg
     # uniform / none do not damp the connection: its contribution grows like 1/r (finite)
     c = np.array([row[2] for row in rows["uniform"]])
-    assert c[-1] / c[0] == pytest.approx(1e8, rel=0.05), msg
+    assert c[-1] / c[0] == pytest.approx(EDGES[0] / EDGES[-1], rel=0.05), msg
     print("\n" + msg)
 
 
@@ -294,7 +297,7 @@ def assert_matches_but_rare(r, ref, ref_err, good, max_share, where):
 
 
 @pytest.mark.parametrize("mis", HEURISTIC_NAMES)
-def test_slot_furnace_with_a_gap_of_1e_9(mis):
+def test_slot_furnace_with_a_gap_of_2e_12(mis):
     """Every vertex is within ~1e-9 of the next: still a furnace.  s = 0 is exact in a
     furnace (Le ρ^(k−1) to rounding); the other techniques see the slot's short edges
     (and light tracing its camera) only with probability ~1e-9 per sample.  So: s = 0
@@ -302,7 +305,7 @@ def test_slot_furnace_with_a_gap_of_1e_9(mis):
     heuristic gives the others on s = 0's paths (balance: ~3e-7 of the value; power
     and max: ~0).  The uniform and 'none' combinations give that share a fixed
     1/(k+1) and k/(k+1) of the value, so for them only finiteness is checked."""
-    scene = slot_scene()
+    scene = slot_scene(2e-12)
     bpt = render_bpt(scene, 2, 4, spp=256, seed=11, mis=mis)
     assert_sane(bpt, f"slot {mis}")
     for r in bpt.lengths:
@@ -314,9 +317,11 @@ def test_slot_furnace_with_a_gap_of_1e_9(mis):
 
 
 @pytest.mark.parametrize("mis", HEURISTIC_NAMES)
-def test_corner_within_1e_9(mis):
-    """Camera and a lamp within 1e-9 of a corner, a far lamp at distance 1."""
-    d = 1e-9
+@pytest.mark.parametrize("d", [1e-9, 1e-12])
+def test_corner_within_d(mis, d):
+    """Camera and a lamp within d of a corner, a far lamp at distance 1.  k = 2 against
+    the quadrature (d = 1e-9: the quadrature's own ray offsets, 1e-9 of the scene, do
+    not resolve a scene of features 1e-12), k = 2 … 4 against the scene scaled by 1/d."""
     bpt = render_bpt(corner_scene(d, far=True), 2, 4, spp=256, seed=12, mis=mis)
     assert_sane(bpt, f"corner+far {mis}")
     near = corner_scene(d, far=False)
@@ -324,21 +329,21 @@ def test_corner_within_1e_9(mis):
     assert_sane(bpt, f"corner {mis}")
     if mis == "none":
         return
-    # k = 2 against the exact quadrature
-    q, qerr = quadrature_image_with_error(near, 2)
-    r2 = bpt.by_length(2)
-    assert_matches(r2.image, r2.image_stderr, q, qerr, f"corner {mis} k=2 vs quadrature")
-    # k = 2 … 4 against the same scene scaled by 1e9 (segment lights: the same image)
+    if d >= 1e-9:
+        q, qerr = quadrature_image_with_error(near, 2)
+        r2 = bpt.by_length(2)
+        assert_matches(r2.image, r2.image_stderr, q, qerr, f"corner {mis} k=2 vs quadrature")
+    # k = 2 … 4 against the same scene scaled by 1/d (segment lights: the same image)
     big = render_bpt(near.scaled(1 / d), 2, 4, spp=512, seed=14, mis=mis)
-    assert_sane(big, f"corner×1e9 {mis}")
+    assert_sane(big, f"corner×{1 / d:g} {mis}")
     for r in bpt.lengths:
         b = big.by_length(r.length)
         assert_matches(r.image, r.image_stderr, b.image, b.image_stderr,
-                       f"corner {mis} k={r.length} vs scaled by 1e9")
+                       f"corner {mis} k={r.length} vs scaled by {1 / d:g}")
 
 
-def test_fast_weights_equal_reference_within_1e_9_of_a_corner():
-    sd = compile_scene(corner_scene(1e-9, far=True))
+def test_fast_weights_equal_reference_within_1e_12_of_a_corner():
+    sd = compile_scene(corner_scene(1e-12, far=True))
     checked = 0
     for k in (2, 3):
         for h, code in HEURISTICS.items():
@@ -353,32 +358,34 @@ def test_fast_weights_equal_reference_within_1e_9_of_a_corner():
 
 # ========================================================== 2. grazing angles
 
-def grazing_scene(glossy=False):
-    """A long floor y = 0; the camera 1e-4 above it looks at (1, 0) with a 0.002° fov
-    (rays 3e-5 … 7e-5 rad below the horizon, hitting x ≈ 0.5 … 2.1); a vertical lamp at
-    x = 5, y ∈ [1e-4, 2e-4] facing the camera side, and a point light 1e-6 above the
-    floor behind the camera: all light arrives within ~3e-5 rad of tangent.  Both have
-    power 2π, so that each is chosen half the time (light selection ∝ power)."""
+def grazing_scene(glossy=False, h=1e-4):
+    """A long floor y = 0; the camera h above it looks at (1, 0) with a fov of 20·h
+    degrees (h = 1e-4: rays 3e-5 … 7e-5 rad below the horizon; h = 1e-9: 3e-10 … 7e-10
+    rad; either way they hit x ≈ 0.5 … 2.1); a vertical lamp at x = 5, y ∈ [h, 2h]
+    facing the camera side, and a point light 0.01·h above the floor behind the camera:
+    all light arrives within ~h/3 rad of tangent.  Both have power 2π, so that each is
+    chosen half the time (light selection ∝ power)."""
     floor = (Material("floor", type="glossy", albedo=0.8, exponent=50.0) if glossy
              else Material("floor", albedo=0.7))
-    return Scene(camera=Camera(position=(-1.0, 1e-4), look_at=(1.0, 0.0), fov=2e-3, pixels=8),
+    return Scene(camera=Camera(position=(-1.0, h), look_at=(1.0, 0.0), fov=20 * h, pixels=8),
                  materials={"floor": floor,
-                            "lamp": Material("lamp", albedo=0.0, emission=math.pi / 1e-4,
+                            "lamp": Material("lamp", albedo=0.0, emission=math.pi / h,
                                              emission_side="front")},
                  shapes=[Shape([(10.0, 0.0), (-2.0, 0.0)], "floor", name="floor"),
-                         Shape([(5.0, 2e-4), (5.0, 1e-4)], "lamp", name="lamp")],
-                 lights=[PointLight((-3.0, 1e-6), 1.0)], name="grazing")
+                         Shape([(5.0, 2 * h), (5.0, h)], "lamp", name="lamp")],
+                 lights=[PointLight((-3.0, 0.01 * h), 1.0)], name=f"grazing h={h:g}")
 
 
 @pytest.mark.parametrize("mis", HEURISTIC_NAMES)
-def test_grazing(mis):
+@pytest.mark.parametrize("h", [1e-4, 1e-9])
+def test_grazing(mis, h):
     """Finite everywhere; the diffuse k = 2 image against quadrature.  Only s = 1 can
     sample these paths in practice (a cosine-sampled ray at 5e-5 rad from tangent does
     not find a 1e-4 lamp, a light path does not find a 0.002° footprint): balance,
     power and max give s = 0 and light tracing shares ≤ 1e-8; uniform gives them a
     fixed 1/2 (point light: s = 1, 2 can sample) or 2/3 (lamp: s = 0, 1, 2), so its
     image is q_point/2 + q_lamp/3 as long as s = 0 and s = 2 built nothing."""
-    diffuse = grazing_scene()
+    diffuse = grazing_scene(h=h)
     bpt = render_bpt(diffuse, 1, 4, spp=512, seed=31, mis=mis)
     assert_sane(bpt, f"grazing diffuse {mis}")
     assert bpt.by_length(2).image.min() > 0
@@ -394,7 +401,7 @@ def test_grazing(mis):
             np.testing.assert_allclose(q_l + q_p, q, rtol=1e-9)
             q, qerr = q_p / 2 + q_l / 3, e_p / 2 + e_l / 3
         assert_matches(r.image, r.image_stderr, q, qerr, f"grazing diffuse {mis} k=2")
-    glossy = render_bpt(grazing_scene(glossy=True), 1, 4, spp=512, seed=32, mis=mis)
+    glossy = render_bpt(grazing_scene(glossy=True, h=h), 1, 4, spp=512, seed=32, mis=mis)
     assert_sane(glossy, f"grazing glossy {mis}")
     assert glossy.by_length(2).image.min() > 0
 
@@ -521,7 +528,7 @@ def segment_light_room(length):
                 {"lamp": Material("lamp", albedo=0.0, emission=le)})
 
 
-LENGTHS = [10.0 ** -e for e in range(1, 9)]         # 1e-1 … 1e-8
+LENGTHS = [10.0 ** -e for e in range(1, 10)]        # 1e-1 … 1e-9
 
 
 def segment_seen_directly(scene, a, b, le):
@@ -550,7 +557,7 @@ def uniform_without_s0(r):
     """The uniform heuristic gives s = 0 the weight 1/(k+1) on every path here (k+1
     techniques can sample each: pinhole, diffuse, an area light); when s = 0 never hits
     the tiny light in the run, the image is k/(k+1) of the truth."""
-    assert not r.unweighted[0].any(), "s = 0 hit the 1e-8 light: the premise fails"
+    assert not r.unweighted[0].any(), "s = 0 hit the tiny light: the premise fails"
     return r.length / (r.length + 1)
 
 
@@ -558,9 +565,9 @@ def uniform_without_s0(r):
 def test_segment_light_shrinking_at_constant_power(mis):
     """A segment of length ℓ → 0 at constant power tends to a point emitter of
     intensity Le ℓ |cos θ| per side — not an isotropic point light (the polygon test
-    below does that).  ℓ = 1e-8 against exact references: k = 1 in closed form, k = 2, 3
+    below does that).  ℓ = 1e-9 against exact references: k = 1 in closed form, k = 2, 3
     by quadrature.  At k = 1 light tracing is deterministic to ~1e-10, so the share
-    (~1e-9) that balance/power give s = 0 — which never hits a 1e-8 light in a finite
+    (~1e-9) that balance/power give s = 0 — which never hits a 1e-9 light in a finite
     run — is allowed for explicitly (``assert_matches_but_rare``)."""
     for length in LENGTHS if mis == "balance" else LENGTHS[::3] + [LENGTHS[-1]]:
         bpt = render_bpt(segment_light_room(length), 1, 3, spp=128, seed=51, mis=mis)
@@ -573,7 +580,7 @@ def test_segment_light_shrinking_at_constant_power(mis):
     bpt = render_bpt(scene, 1, 3, spp=512, seed=52, mis=mis)
     le = POWER / (4 * length)
     for r in bpt.lengths:
-        where = f"segment ℓ=1e-8 {mis} k={r.length}"
+        where = f"segment ℓ={length:g} {mis} k={r.length}"
         if r.length == 1:
             ref, ref_err = segment_seen_directly(scene, (-length / 2, 1.0), (length / 2, 1.0), le), 0.0
         else:
@@ -639,3 +646,161 @@ def test_furnace_length_32(mis):
     if mis == "none":
         ref *= r.can_sample.sum()            # the plain sum of the 33 techniques
     assert_matches(r.image, r.image_stderr, ref, 0.0, f"furnace k=32 {mis}")
+
+
+# ================================================ 6. scene scale 10^±6
+
+SCALES_6 = (1e-6, 1e6)
+
+
+@pytest.mark.parametrize("mis", HEURISTIC_NAMES)
+@pytest.mark.parametrize("scale", SCALES_6)
+def test_furnace_at_scale(scale, mis):
+    """The furnace scaled by 10^±6 (camera, walls; radiance is scale-free): every length
+    1 … 4 equals Le ρ^(k−1), exactly as at scale 1."""
+    scene = load_scene("furnace").with_camera(pixels=16).scaled(scale)
+    mat = scene.materials["wall"]
+    bpt = render_bpt(scene, 1, 4, spp=256, seed=81, mis=mis)
+    assert_sane(bpt, f"furnace ×{scale:g} {mis}")
+    for r in bpt.lengths:
+        ref = furnace_value(mat.albedo, mat.emission, r.length)
+        if mis == "none":
+            ref *= r.can_sample.sum()
+        assert_matches(r.image, r.image_stderr, ref, 0.0, f"furnace ×{scale:g} {mis} k={r.length}")
+
+
+@pytest.mark.parametrize("scale", SCALES_6)
+def test_cornell_at_scale_against_quadrature(scale):
+    """The Cornell box (a segment light: its image does not change with scale) scaled by
+    10^±6: k = 2 against the quadrature of the unscaled box."""
+    base = load_scene("cornell").with_camera(pixels=16)
+    q, qerr = quadrature_image_with_error(base, 2)
+    bpt = render_bpt(base.scaled(scale), 1, 3, spp=512, seed=82)
+    assert_sane(bpt, f"cornell ×{scale:g}")
+    r = bpt.by_length(2)
+    assert_matches(r.image, r.image_stderr, q, qerr, f"cornell ×{scale:g} k=2 vs quadrature")
+
+
+# ============================ 7. dielectrics: ior 1.0001 and 4, both ways round
+
+def _fresnel(eta_i, eta_t, cos_i):
+    """Unpolarized Fresnel reflectance from the incident side (index eta_i); 1 under TIR."""
+    sin_t = eta_i / eta_t * np.sqrt(np.maximum(0.0, 1 - cos_i ** 2))
+    tir = sin_t >= 1
+    cos_t = np.sqrt(np.maximum(0.0, 1 - sin_t ** 2))
+    rs = (eta_i * cos_i - eta_t * cos_t) / (eta_i * cos_i + eta_t * cos_t)
+    rp = (eta_t * cos_i - eta_i * cos_t) / (eta_t * cos_i + eta_i * cos_t)
+    return np.where(tir, 1.0, 0.5 * (rs ** 2 + rp ** 2))
+
+
+def interface_scene(ior, ior_outside=1.0, pixels=16, fov=120.0):
+    """A flat interface y = 0 (drawn right to left: front, index ``ior_outside``, up; back,
+    index ``ior``, down) and a black emitting floor y = −1 (Le = 1, facing up) below it;
+    the camera at (0, 1) looks straight down.  The only paths are camera → interface
+    (refraction) → floor, k = 2, whose value along a ray at angle θ is
+    Le (1 − F(θ)) η_o/η_t (docs/conventions.md: L/η is invariant)."""
+    return Scene(camera=Camera(position=(0.0, 1.0), look_at=(0.0, 0.0), fov=fov, pixels=pixels),
+                 materials={"glass": Material("glass", type="dielectric", ior=ior,
+                                              ior_outside=ior_outside),
+                            "lamp": Material("lamp", albedo=0.0, emission=1.0,
+                                             emission_side="front")},
+                 shapes=[Shape([(1e3, 0.0), (-1e3, 0.0)], "glass", name="interface"),
+                         Shape([(1e3, -1.0), (-1e3, -1.0)], "lamp", name="floor")],
+                 name=f"interface ior={ior:g}/{ior_outside:g}")
+
+
+def interface_reference(scene, spp, nodes=64):
+    """The k = 2 image of :func:`interface_scene`: (1/Δu) ∫ (1 − F) η_o/η_t du per pixel,
+    Gauss–Legendre in u, cut at the critical angle (TIR beyond it: 0); and the standard
+    error of its estimate from ``spp`` samples per pixel, exact: a camera ray at u
+    refracts with probability 1 − F and then scores η_o/η_t (else 0), so one sample has
+    variance (η_o/η_t)² m − ((η_o/η_t) m)², m = (1/Δu) ∫ (1 − F) du.  (Where F ~ 1e-8,
+    a run of 10⁴ samples sees no reflection, and its own standard error reads 0.)"""
+    cam = scene.camera
+    glass = scene.materials["glass"]
+    eta_o, eta_t = glass.ior_outside, glass.ior
+    edges = list(-cam.tan_half + cam.pixel_width * np.arange(cam.pixels + 1))
+    if eta_o > eta_t:
+        uc = math.tan(math.asin(eta_t / eta_o))
+        cuts = [c for c in (-uc, uc) if edges[0] < c < edges[-1]]
+    else:
+        cuts = []
+    x, w = np.polynomial.legendre.leggauss(nodes)
+    out = np.zeros(cam.pixels)
+    for j in range(cam.pixels):
+        lo, hi = edges[j], edges[j + 1]
+        knots = [lo] + [c for c in cuts if lo < c < hi] + [hi]
+        for a, b in zip(knots[:-1], knots[1:]):
+            u = 0.5 * (a + b) + 0.5 * (b - a) * x
+            cos_i = 1 / np.sqrt(1 + u ** 2)
+            out[j] += 0.5 * (b - a) * np.sum(w * (1 - _fresnel(eta_o, eta_t, cos_i)))
+    m = out / cam.pixel_width
+    ratio = eta_o / eta_t
+    return ratio * m, np.sqrt(np.maximum(ratio ** 2 * m - (ratio * m) ** 2, 0.0) / spp)
+
+
+@pytest.mark.parametrize("ior, ior_outside", [(1.0001, 1.0), (4.0, 1.0), (1.0, 1.0001),
+                                              (1.0, 4.0)])
+def test_dielectric_interface_against_fresnel(ior, ior_outside):
+    """Only s = 0 (and, under the "none" heuristic, nothing else) samples these paths:
+    the image equals the analytic (1 − F) η_o/η_t, TIR pixels 0; every other length 0."""
+    scene = interface_scene(ior, ior_outside)
+    for mis in HEURISTIC_NAMES:
+        bpt = render_bpt(scene, 1, 4, spp=512, seed=91, mis=mis)
+        assert_sane(bpt, f"{scene.name} {mis}")
+        r = bpt.by_length(2)
+        ref, err = interface_reference(scene, 512)
+        assert_matches(r.image, err, ref, 0.0, f"{scene.name} {mis} k=2")
+        for other in bpt.lengths:
+            if other.length != 2:
+                assert not other.image.any(), f"{scene.name} {mis} k={other.length}"
+
+
+# ====================================== 8. glossy exponent 10^7, lengths to 64
+
+def test_glossy_exponent_1e7_tends_to_the_mirror_limit():
+    """As test_glossy_exponent_1e6, ten times sharper (a 3e-4 rad lobe)."""
+    bpt = render_bpt(plates(1e7), 2, 3, spp=256, seed=44)
+    assert_sane(bpt, "plates e=1e7")
+    black = plates(1e7, backdrop=0.0)
+    r = render_bpt(black, 2, 2, spp=2048, seed=45).lengths[0]
+    ref = mirror_limit_image(black)
+    P = len(ref)
+    z = float(z_score(r.image.mean(), ref.mean(), math.sqrt((r.image_stderr ** 2).sum()) / P))
+    assert abs(z) < Z_MAX, f"mean {r.image.mean():.6g} vs e→∞ limit {ref.mean():.6g}, z = {z:.2f}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mis", HEURISTIC_NAMES)
+def test_furnace_length_64(mis):
+    """The longest path the renderer takes: Le ρ^63 in the furnace (ρ = 0.9, so that the
+    value, 1.3e-3, is not lost below the others)."""
+    scene = load_scene("furnace").with_camera(pixels=8)
+    scene = replace(scene, materials={"wall": replace(scene.materials["wall"], albedo=0.9)})
+    bpt = render_bpt(scene, 64, 64, spp=256, seed=72, mis=mis)
+    assert_sane(bpt, f"furnace k=64 {mis}")
+    r = bpt.lengths[0]
+    ref = furnace_value(0.9, 1.0, 64)
+    if mis == "none":
+        ref *= r.can_sample.sum()
+    assert_matches(r.image, r.image_stderr, ref, 0.0, f"furnace k=64 {mis}")
+
+
+# ============================================ 9. a scene of 10^6 segments
+
+@pytest.mark.slow
+def test_a_million_segment_furnace():
+    """A regular 10^6-gon (edges of 6e-6), diffuse ρ = 0.5 emitting Le = 1: a furnace, so
+    every length is Le ρ^(k−1); the camera inside, off centre."""
+    n = 10 ** 6
+    phi = 2 * math.pi * np.arange(n) / n
+    pts = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    scene = Scene(camera=Camera(position=(0.3, -0.2), look_at=(1.0, 0.4), fov=90.0, pixels=16),
+                  materials={"wall": Material("wall", albedo=0.5, emission=1.0)},
+                  shapes=[Shape(pts, "wall", closed=True, name="million-gon")],
+                  name="million-gon furnace")
+    bpt = render_bpt(scene, 1, 3, spp=128, seed=101)
+    assert_sane(bpt, "million-gon")
+    for r in bpt.lengths:
+        assert_matches(r.image, r.image_stderr, furnace_value(0.5, 1.0, r.length), 0.0,
+                       f"million-gon k={r.length}")

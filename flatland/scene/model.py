@@ -31,6 +31,20 @@ MATERIAL_TYPES = ("diffuse", "mirror", "dielectric", "glossy")
 EMISSION_SIDES = ("both", "front", "back")
 CAMERA_TYPES = ("pinhole", "thin_lens")
 
+# The range the renderer computes in.  With coordinates (and a lens's width and focus
+# distance) within ±MAX_COORDINATE, radiance and intensity at most MAX_EMISSION, and a
+# field of view of at least MIN_FOV degrees, every product the kernels form — Le or I
+# times geometry terms 1/r (r down to 1e-12 of the scene, MIN_SEGMENT), the camera
+# importance 1/(Δu cos³θ), and the squares summed for standard errors — stays far inside
+# float64 (~1.8e308).  Beyond them an estimate or its square overflows to Inf, which the
+# fuzz tests (tests/test_fuzz.py) found: an intensity of 1e300 seen from 1e-9, a camera
+# at 1e300 whose distances squared overflow.
+MAX_COORDINATE = 1e15
+MAX_EMISSION = 1e100
+MIN_FOV = 1e-9
+#: the shortest segment, relative to the largest coordinate of its shape (or 1)
+MIN_SEGMENT = 1e-12
+
 
 def _finite(where: str, name: str, value, low=None, high=None, low_open=False):
     if isinstance(value, (bool, str, bytes)):
@@ -56,7 +70,11 @@ def _point(where: str, name: str, value) -> tuple[float, float]:
         raise SceneError(where, f"'{name}' must be a pair [x, y], got {value!r}") from None
     if len(seq) != 2:
         raise SceneError(where, f"'{name}' must be a pair [x, y], got {value!r}")
-    return (_finite(where, f"{name}[0]", seq[0]), _finite(where, f"{name}[1]", seq[1]))
+    xy = (_finite(where, f"{name}[0]", seq[0]), _finite(where, f"{name}[1]", seq[1]))
+    if max(abs(xy[0]), abs(xy[1])) > MAX_COORDINATE:
+        raise SceneError(where, f"'{name}' = {list(xy)} is too far out: coordinates must lie "
+                         f"within ±{MAX_COORDINATE:g} (scale the scene down)")
+    return xy
 
 
 @dataclass(frozen=True)
@@ -95,7 +113,8 @@ class Material:
         object.__setattr__(self, "ior_outside",
                            _finite(where, "ior_outside", self.ior_outside, 0.0, low_open=True))
         object.__setattr__(self, "exponent", _finite(where, "exponent", self.exponent, 0.0))
-        object.__setattr__(self, "emission", _finite(where, "emission", self.emission, 0.0))
+        object.__setattr__(self, "emission",
+                           _finite(where, "emission", self.emission, 0.0, MAX_EMISSION))
         if self.emission_side not in EMISSION_SIDES:
             raise SceneError(where, f"'emission_side' must be one of {', '.join(EMISSION_SIDES)}, "
                              f"got {self.emission_side!r}")
@@ -133,11 +152,14 @@ class Shape:
         length = np.hypot(*(b - a).T)
         scale = max(1.0, float(np.abs(pts).max()))
         for i, ell in enumerate(length):
-            if not ell > 1e-12 * scale:
+            if not ell > MIN_SEGMENT * scale:
                 hint = (" (a closed shape joins its last point to its first: do not repeat "
                         "the first point)" if self.closed and i == len(length) - 1 else "")
+                what = ("zero-length segment" if ell == 0 else
+                        f"segment of length {ell:.3g}, shorter than {MIN_SEGMENT:g} × "
+                        f"max(1, largest |coordinate|) = {MIN_SEGMENT * scale:.3g},")
                 raise SceneError(f"{where}, segment {i}",
-                                 f"zero-length segment from {tuple(a[i].tolist())} to "
+                                 f"{what} from {tuple(a[i].tolist())} to "
                                  f"{tuple(b[i].tolist())}{hint}")
 
     def segments(self) -> tuple[np.ndarray, np.ndarray]:
@@ -168,7 +190,7 @@ class PointLight:
     def __post_init__(self):
         object.__setattr__(self, "position", _point(self.name, "position", self.position))
         object.__setattr__(self, "intensity",
-                           _finite(self.name, "intensity", self.intensity, 0.0))
+                           _finite(self.name, "intensity", self.intensity, 0.0, MAX_EMISSION))
 
 
 @dataclass(frozen=True)
@@ -199,7 +221,7 @@ class Camera:
         object.__setattr__(self, "look_at", _point(where, "look_at", self.look_at))
         if self.position == self.look_at:
             raise SceneError(where, "'look_at' equals 'position': the view direction is undefined")
-        fov = _finite(where, "fov", self.fov, 0.0, low_open=True)
+        fov = _finite(where, "fov", self.fov, MIN_FOV)
         if not fov < 180.0:
             raise SceneError(where, f"'fov' must be below 180 degrees, got {fov}")
         object.__setattr__(self, "fov", fov)
@@ -210,10 +232,11 @@ class Camera:
         object.__setattr__(self, "pixels", int(self.pixels))
         if self.type == "thin_lens":
             object.__setattr__(self, "aperture",
-                               _finite(where, "aperture", self.aperture, 0.0, low_open=True))
+                               _finite(where, "aperture", self.aperture, 0.0, MAX_COORDINATE,
+                                       low_open=True))
             object.__setattr__(self, "focus_distance",
                                _finite(where, "focus_distance", self.focus_distance, 0.0,
-                                       low_open=True))
+                                       MAX_COORDINATE, low_open=True))
 
     @property
     def direction(self) -> np.ndarray:
