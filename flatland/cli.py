@@ -153,35 +153,89 @@ def _check_out(out, flag="--out", suffixes=(".png", ".npz")):
 
 
 class _Compiling:
-    """Says, once, that the first run compiles the kernels, and counts the seconds on a
-    terminal while it does (nothing if the kernels are cached or ``quiet``)."""
+    """Says, once, that the first run compiles the kernels, and shows its progress on a
+    terminal while it does: seconds, kernels compiled (of how many the last first run
+    compiled) and the one being compiled (nothing if the kernels are cached or ``quiet``).
+    The estimate in the line is the last first-run compile measured on this machine
+    (flatland/cache.py), or a typical figure before there is one."""
 
     def __init__(self, quiet: bool, kernel: str = "render.render_chunks"):
         from .kernels import compiled
         self.active = not quiet and not compiled(kernel)
         self._stop = None
+        self._listener = None
 
     def __enter__(self):
-        if self.active:
-            import threading
-            import time
-            print("flatland: compiling the kernels once (about 15–20 s on two cores; later runs "
-                  "start in about a second) …", file=sys.stderr, flush=True)
-            if sys.stderr.isatty():
-                self._stop = threading.Event()
-                start = time.perf_counter()
+        if not self.active:
+            return self
+        import threading
+        import time
 
-                def tick():
-                    while not self._stop.wait(1.0):
-                        print(f"\r  {time.perf_counter() - start:4.0f} s", end="", file=sys.stderr,
-                              flush=True)
-                threading.Thread(target=tick, daemon=True).start()
+        from numba.core import event
+
+        from .cache import compile_estimate
+        seconds, total = compile_estimate()
+        about = (f"about {seconds:.0f} s, as the last time on this machine" if seconds
+                 else "about 20 s on two cores")
+        print(f"flatland: compiling the kernels once ({about}; later runs start in about a "
+              "second) …", file=sys.stderr, flush=True)
+        self._start = time.perf_counter()
+        self._done, self._stack = 0, []
+        outer = self
+
+        def kernel(ev):
+            f = getattr(ev.data.get("dispatcher"), "py_func", None)
+            if f is not None and f.__module__.startswith("flatland.kernels."):
+                return f"{f.__module__.rsplit('.', 1)[1]}.{f.__name__}"
+            return None
+
+        class Progress(event.Listener):
+            # numba announces every function it compiles (callees inside their callers):
+            # count flatland's kernels and show the innermost one being compiled
+            def on_start(self, ev):
+                name = kernel(ev)
+                if name:
+                    outer._stack.append(name)
+
+            def on_end(self, ev):
+                name = kernel(ev)
+                if name:
+                    outer._done += 1
+                    if name in outer._stack:
+                        outer._stack.remove(name)
+
+        self._listener = Progress()
+        event.register("numba:compile", self._listener)
+        if sys.stderr.isatty():
+            self._stop = threading.Event()
+            of = f" of {total}" if total else ""
+
+            def tick():
+                while not self._stop.wait(0.5):
+                    now = self._stack[-1] if self._stack else "…"
+                    line = (f"  {time.perf_counter() - self._start:4.0f} s, "
+                            f"{self._done}{of} kernels compiled, now {now}")
+                    print(f"\r{line[:78]:78}", end="", file=sys.stderr, flush=True)
+            threading.Thread(target=tick, daemon=True).start()
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, *exc):
+        if not self.active:
+            return False
+        import time
+
+        from numba.core import event
+
+        from .cache import record_compile
+        from .kernels import compiled
+        seconds = time.perf_counter() - self._start
+        event.unregister("numba:compile", self._listener)
         if self._stop is not None:
             self._stop.set()
-            print(file=sys.stderr)
+            print(f"\r{'':78}\r", end="", file=sys.stderr)
+        if exc_type is None and compiled():
+            print(f"  compiled {self._done} kernels in {seconds:.0f} s", file=sys.stderr)
+            record_compile(seconds, self._done)
         return False
 
 

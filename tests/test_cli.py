@@ -1,6 +1,7 @@
 """The command line as a newcomer uses it: renders, outputs, and clear errors."""
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -188,7 +189,10 @@ def test_the_first_run_says_that_it_compiles(tmp_path):
     cache = str(tmp_path / "cache")
     first = run("render", "furnace", "--length", "2", "--spp", "1", NUMBA_CACHE_DIR=cache)
     assert first.returncode == 0, first.stderr
-    assert "compiling the kernels once" in first.stderr
+    assert "compiling the kernels once (about" in first.stderr
+    assert re.search(r"compiled \d+ kernels in \d+ s", first.stderr), first.stderr
+    seconds, kernels = (tmp_path / "cache" / "last-compile-seconds").read_text().split()
+    assert float(seconds) > 0 and int(kernels) > 10
     again = run("render", "furnace", "--length", "2", "--spp", "1", NUMBA_CACHE_DIR=cache)
     assert again.returncode == 0 and "compiling" not in again.stderr
     quiet = run("render", "furnace", "--length", "2", "--spp", "1", "--quiet",

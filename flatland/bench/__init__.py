@@ -181,7 +181,10 @@ def startup() -> dict:
     """First-ever (empty cache) and warm runs of ``flatland render cornell --length 4``."""
     args = ["render", "cornell", "--length", "4", "--spp", "64", "--quiet"]
     with tempfile.TemporaryDirectory() as cache:
+        # a private, empty cache: the first-ever run, without touching the user's cache
+        load_before = loadavg()
         cold = _child(args, cache)
+        cold["loadavg"] = [load_before, loadavg()]
         warm = min((_child(args, cache) for _ in range(3)), key=lambda r: r["wall_seconds"])
         api = min((_child([], cache, _API) for _ in range(3)), key=lambda r: r["wall_seconds"])
         big = _child(args[:-1] + ["--pixels", "512", "--quiet"], cache)
@@ -249,7 +252,9 @@ def report(r: dict) -> str:
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
-              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB (target < 30 s)",
+              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB (target < 20 s)"
+              + (f"; load average {st['first_ever']['loadavg'][0]} before, "
+                 f"{st['first_ever']['loadavg'][1]} after" if "loadavg" in st["first_ever"] else ""),
               f"  warm run: {st['warm']['wall_seconds']:.2f} s, peak {st['warm']['peak_memory_mb']:.0f} MB"
               " (best of 3; target < 2 s)",
               *([f"  warm run through the Python API (render_techniques, no command-line "

@@ -6,28 +6,31 @@ another file would leave a stale, wrong binary behind.  We therefore key the who
 cache by a hash of every kernel source: the cache lives in
 ``$NUMBA_CACHE_DIR/flatland-<hash>`` (default ``~/.cache/flatland``), and any edit to
 any kernel starts a fresh one.  This must run before the kernels are decorated,
-hence here.
+hence here.  Which process uses which directory, and the pruning of old ones, is
+``flatland/cache.py``.
 """
 
 import hashlib
-import os
 from pathlib import Path
 
 import numba
 
+from .. import cache as _cache
 
-def _cache_dir() -> str:
+
+def _cache_dir() -> Path:
     here = Path(__file__).parent
     h = hashlib.sha256(numba.__version__.encode())
     for f in sorted(here.glob("*.py")):
         h.update(f.name.encode())
         h.update(f.read_bytes())
-    root = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "flatland")
-    return os.path.join(root, f"flatland-{h.hexdigest()[:16]}")
+    return _cache.cache_root() / f"{_cache.PREFIX}{h.hexdigest()[:16]}"
 
 
-numba.config.CACHE_DIR = _cache_dir()
+_dir = _cache_dir()
+numba.config.CACHE_DIR = str(_dir)
+if _cache.use(_dir):                 # a new directory: this process compiles; prune old ones
+    _cache.prune(_cache.cache_root(), keep=_dir)
 
 
 def compiled(kernel: str = "render.render_chunks") -> bool:

@@ -134,10 +134,17 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_angle, mod
             vf[n, F_BETA] = beta
             vi[n, I_KIND] = ESCAPED
             break
+        px, py = ox + t * wx, oy + t * wy
+        if not (px - ox) * (px - ox) + (py - oy) * (py - oy) > 0.0:
+            # the hit is the ray's own origin, to the precision of the coordinates: two
+            # segments that coincide (a box standing on a floor, a polyline retracing
+            # itself).  No geometry term or change of measure exists on an edge of length
+            # 0 (its 1/r would divide by zero), and such paths have measure zero: end here.
+            break
         nx, ny = sd.seg_n[seg, 0], sd.seg_n[seg, 1]
         m = sd.seg_mat[seg]
-        vf[n, F_PX] = ox + t * wx
-        vf[n, F_PY] = oy + t * wy
+        vf[n, F_PX] = px
+        vf[n, F_PY] = py
         vf[n, F_NX] = nx
         vf[n, F_NY] = ny
         vf[n, F_WX] = -wx
