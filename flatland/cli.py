@@ -162,6 +162,7 @@ class _Compiling:
     def __init__(self, quiet: bool, kernel: str = "render.render_chunks"):
         from .kernels import compiled
         self.active = not quiet and not compiled(kernel)
+        self._kernel = kernel
         self._stop = None
         self._listener = None
 
@@ -233,7 +234,7 @@ class _Compiling:
         if self._stop is not None:
             self._stop.set()
             print(f"\r{'':78}\r", end="", file=sys.stderr)
-        if exc_type is None and compiled():
+        if exc_type is None and compiled(self._kernel):
             print(f"  compiled {self._done} kernels in {seconds:.0f} s", file=sys.stderr)
             record_compile(seconds, self._done)
         return False

@@ -140,6 +140,7 @@ def random_walk(sd, state, vf, vi, n, max_vertices, wx, wy, beta, pdf_angle, mod
             # segments that coincide (a box standing on a floor, a polyline retracing
             # itself).  No geometry term or change of measure exists on an edge of length
             # 0 (its 1/r would divide by zero), and such paths have measure zero: end here.
+            vi[n, I_KIND] = NO_VERTEX
             break
         nx, ny = sd.seg_n[seg, 0], sd.seg_n[seg, 1]
         m = sd.seg_mat[seg]
