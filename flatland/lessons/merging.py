@@ -46,7 +46,7 @@ def reference_merge_estimate(z, n_z, w_z, albedo, specular, beta_camera, ys, w_y
 
 
 def _merge_variant(case, norm="2r", support=1.0, n_l=True, found=False, side=True, f=0.5,
-                   cosine=0, squared=False, front=False):
+                   cosine=0, squared=False, front=False, given=False):
     """The merging estimate of ``case`` with one mistake (the defaults are the right answer)."""
     r = case["radius"]
     d, same, cos_y, betas = case["d"], case["same"], case["cos_y"], case["betas"]
@@ -58,6 +58,8 @@ def _merge_variant(case, norm="2r", support=1.0, n_l=True, found=False, side=Tru
     total = float(np.sum((betas * cos_y ** cosine)[inside]))
     length = {"2r": 2 * r, "pi r2": math.pi * r * r, "r": r, "4r": 4 * r, "1": 1.0}[norm]
     count = (int(inside.sum()) or 1) if found else (case["n_light"] if n_l else 1)
+    if given:
+        count = len(d) or 1
     return case["beta_camera"] * f * case["albedo"] * total / (length * count)
 
 
@@ -139,8 +141,8 @@ def check_merge_estimate(merge_estimate) -> None:
     the light vertices within r on the camera's side.  120 cases (light vertices inside,
     outside and at twice the radius, on both sides, specular vertices, none at all).
     Diagnoses: πr² for 2r, N_L forgotten, the radius as the kernel's length or as its
-    diameter, a support of 2r, d² < r, the found vertices averaged (a per-pixel count)
-    instead of N_L, a cosine at z multiplied or divided, ρ/π or ρ for ρ/2, the sides
+    diameter, a support of 2r, d² < r, the found vertices averaged (a per-pixel count) or
+    len(ys) instead of N_L, a cosine at z multiplied or divided, ρ/π or ρ for ρ/2, the sides
     ignored or the front side only, merging at a specular vertex, inputs changed; other constant or power-law
     factors of r, N_L, ρ, β^C.
     """
@@ -172,6 +174,10 @@ def check_merge_estimate(merge_estimate) -> None:
          "(an average over the neighbours, or a count per pixel): the estimate divides by N_L, "
          "the number of light sub-paths traced in the iteration, however many landed near z — a "
          "sub-path that missed contributed 0, and those zeros belong in the average."),
+        (dict(given=True), "you divide by the number of light vertices you were given (len(ys), "
+         "those on z's segment): the estimate divides by N_L = n_light, the number of light "
+         "sub-paths traced in the iteration — those that landed elsewhere, or left the scene, "
+         "had their chance too."),
         (dict(norm="r"), "yours is twice the right answer on every input, which is one of two "
          "mistakes (no input tells them apart): you normalise the kernel by r — the support "
          "|y − z| < r is an interval of length 2r (r on each side of z), so the kernel is 1/(2r) — "
