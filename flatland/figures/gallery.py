@@ -102,12 +102,16 @@ CAPTIONS = {
         "(neighbouring pixels' errors are strongly correlated), BPT's errors are independent from "
         "pixel to pixel. Splotches are variance, just correlated, and here they are the glossy "
         "lobe's fault: the connection factor c = f_s G f_s is huge when either end is spiky "
-        "(course slides 5 and 11).",
+        "(course slides 5 and 11). On the left, the instant radiosity slide: step 1 distributes "
+        "the VPLs (set 1 drawn in the scene, each dot's area its power β), which stand for the "
+        "light leaving the surfaces (below: its fluence in the plane view, k = 2–3); step 2 "
+        "gathers them at the camera rays.",
     "vpl_splotches_corners.png":
         "**Splotches near corners.** The diffuse Cornell box: now the splotches sit where VPLs come "
         "close to the shaded surfaces (the corner of the tall box and the floor, the narrow gap "
         "between the tall box and the green wall), because G = cos cos / r diverges as the VPL "
-        "approaches the point. Nothing about the connection edge is importance sampled (slide 10).",
+        "approaches the point. Nothing about the connection edge is importance sampled (slide 10). "
+        "Left: the 64 VPLs in the scene, sized by their power, above the fluence they stand for.",
     "vpl_clamping.png":
         "**Clamping trades splotches for bias.** Every VPL's factor c is replaced by min(c, c_max). "
         "Left: the energy lost against the converged reference as a function of c_max (log axis; "
