@@ -361,8 +361,9 @@ for x, radius in ((0.0, 0.01), (0.0, 0.05), (0.6, 0.02)):
 # The check also gives you each path in units $10^{120}$ times smaller and larger:
 # every density times $c$, the radius divided by $c$ — the weights do not change, but
 # products of $k+1$ densities overflow.  Lesson 5's ratios, built outward one vertex at
-# a time from a technique that sampled the path, never overflow.  Leave the arrays
-# unchanged.
+# a time, never overflow; build them from connection $s$ = `index` (for a merge at $x_i$,
+# connection $s = i$): all of its densities are positive, whether or not it can sample
+# the path — in the pool, none can.  Leave the arrays unchanged.
 
 # %% tags=["exercise"]
 def vcm_weight(kind, index, p_fwd, p_rev, delta, can_sample, counts, radius, n_light):
