@@ -13,6 +13,8 @@ Printed, never asserted (speed targets live here, not in tests):
 * the speed-up from one thread to all threads;
 * ``--seconds T`` against T, and the time and spp ``--until E`` takes (:mod:`.budget`);
 * the Sobol' sampler against the independent one at equal time (:mod:`.sampler`);
+* the plane view: a 512 × 512 fluence picture of the Cornell box from 10⁶ light paths
+  (:mod:`.plane`);
 * start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
   a warm run of ``flatland render cornell --length 4``, with peak memory, and the
   peak memory of a 512-pixel render.
@@ -181,7 +183,10 @@ def startup() -> dict:
     """First-ever (empty cache) and warm runs of ``flatland render cornell --length 4``."""
     args = ["render", "cornell", "--length", "4", "--spp", "64", "--quiet"]
     with tempfile.TemporaryDirectory() as cache:
+        # a private, empty cache: the first-ever run, without touching the user's cache
+        load_before = loadavg()
         cold = _child(args, cache)
+        cold["loadavg"] = [load_before, loadavg()]
         warm = min((_child(args, cache) for _ in range(3)), key=lambda r: r["wall_seconds"])
         api = min((_child([], cache, _API) for _ in range(3)), key=lambda r: r["wall_seconds"])
         big = _child(args[:-1] + ["--pixels", "512", "--quiet"], cache)
@@ -195,7 +200,7 @@ def startup() -> dict:
 
 
 def run(quick: bool = False, progress: bool = True) -> dict:
-    from . import budget, raycast, sampler
+    from . import budget, plane, raycast, sampler
     steps = [("raycast", lambda: raycast.run(quick)),
              ("techniques", lambda: technique_throughput(quick=quick,
                                                          lengths=(2, 4) if quick else (2, 4, 8, 16))),
@@ -204,6 +209,7 @@ def run(quick: bool = False, progress: bool = True) -> dict:
              ("threads", lambda: thread_speedup(quick=quick)),
              ("budget", lambda: budget.run(quick)),
              ("sampler", lambda: sampler.run(quick)),
+             ("plane", lambda: plane.run(quick)),
              ("startup", startup)]
     results = {"machine": machine(), "quick": quick}
     for name, fn in steps:
@@ -250,10 +256,15 @@ def report(r: dict) -> str:
     if "sampler" in r:
         from . import sampler
         lines += [""] + sampler.report(r["sampler"])
+    if "plane" in r:
+        from . import plane
+        lines += ["", plane.report(r["plane"])]
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
-              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB (target < 30 s)",
+              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB (target < 20 s)"
+              + (f"; load average {st['first_ever']['loadavg'][0]} before, "
+                 f"{st['first_ever']['loadavg'][1]} after" if "loadavg" in st["first_ever"] else ""),
               f"  warm run: {st['warm']['wall_seconds']:.2f} s, peak {st['warm']['peak_memory_mb']:.0f} MB"
               " (best of 3; target < 2 s)",
               *([f"  warm run through the Python API (render_techniques, no command-line "
