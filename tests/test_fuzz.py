@@ -454,3 +454,15 @@ def test_found_coincident_segments_render_finite():
     for scene in (retraced, box):
         for mis in ("balance", "uniform", "none"):
             assert_renders_finite(scene, mis, spp=16, kmax=4)
+
+
+def test_found_a_refusal_that_quoted_a_whole_array():
+    """A [[lights]] array with one entry that is not a table was refused by quoting the
+    whole array (600 characters); now the entry is named and long values are cut."""
+    doc = builtin_dict("veach_mis")
+    doc["lights"].insert(1, [[], False, [False, 1.35e16, -5.17e147]])
+    with pytest.raises(SceneError) as e:
+        scene_from_dict(doc, "fuzz.toml")
+    assert_refusal(e.value)
+    assert e.value.where == "fuzz.toml: lights[1]" and "must be a table" in e.value.problem
+    assert len(str(e.value)) < 160, str(e.value)

@@ -246,9 +246,14 @@ def _relocated(err: SceneError, src: str, place: str, inner: str) -> SceneError:
 
 
 def _kind(value) -> str:
+    """The value as written (cut to 60 characters: a message stays one readable line)
+    and its TOML type."""
     names = {str: "a string", bool: "a boolean", int: "an integer", float: "a number",
              list: "an array", dict: "a table"}
-    return f"{value!r} ({names.get(type(value), type(value).__name__)})"
+    text = repr(value)
+    if len(text) > 60:
+        text = text[:57] + "…"
+    return f"{text} ({names.get(type(value), type(value).__name__)})"
 
 
 def _expect(src: str, place: str, value, kind: type, key: str):
@@ -268,9 +273,13 @@ def _table(src: str, place: str, value, required: bool = False) -> dict:
 
 
 def _array_of_tables(src: str, place: str, value) -> list:
-    if not isinstance(value, list) or not all(isinstance(t, dict) for t in value):
+    if not isinstance(value, list):
         raise SceneError(_at(src, place), f"must be an array of tables ([[{place}]] entries), "
                          f"got {_kind(value)}")
+    for i, t in enumerate(value):
+        if not isinstance(t, dict):
+            raise SceneError(_at(src, f"{place}[{i}]"), f"must be a table (a [[{place}]] "
+                             f"entry), got {_kind(t)}")
     return value
 
 

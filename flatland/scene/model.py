@@ -46,15 +46,21 @@ MIN_FOV = 1e-9
 MIN_SEGMENT = 1e-12
 
 
+def _shown(value) -> str:
+    """repr(value), cut to 60 characters, so that a message stays one readable line."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "…"
+
+
 def _finite(where: str, name: str, value, low=None, high=None, low_open=False):
     if isinstance(value, (bool, str, bytes)):
-        raise SceneError(where, f"'{name}' must be a number, got {value!r}")
+        raise SceneError(where, f"'{name}' must be a number, got {_shown(value)}")
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise SceneError(where, f"'{name}' must be a number, got {value!r}") from None
+        raise SceneError(where, f"'{name}' must be a number, got {_shown(value)}") from None
     if not math.isfinite(x):
-        raise SceneError(where, f"'{name}' must be finite, got {value!r}")
+        raise SceneError(where, f"'{name}' must be finite, got {_shown(value)}")
     if low is not None and (x < low or (low_open and x == low)):
         bound = f"> {low}" if low_open else f">= {low}"
         raise SceneError(where, f"'{name}' must be {bound}, got {x}")
@@ -67,9 +73,9 @@ def _point(where: str, name: str, value) -> tuple[float, float]:
     try:
         seq = list(value)
     except TypeError:
-        raise SceneError(where, f"'{name}' must be a pair [x, y], got {value!r}") from None
+        raise SceneError(where, f"'{name}' must be a pair [x, y], got {_shown(value)}") from None
     if len(seq) != 2:
-        raise SceneError(where, f"'{name}' must be a pair [x, y], got {value!r}")
+        raise SceneError(where, f"'{name}' must be a pair [x, y], got {_shown(value)}")
     xy = (_finite(where, f"{name}[0]", seq[0]), _finite(where, f"{name}[1]", seq[1]))
     if max(abs(xy[0]), abs(xy[1])) > MAX_COORDINATE:
         raise SceneError(where, f"'{name}' = {list(xy)} is too far out: coordinates must lie "
@@ -146,7 +152,7 @@ class Shape:
             raise SceneError(where, f"'materials' lists {len(mats)} names for {n_seg} segments")
         for m in mats:
             if not isinstance(m, str):
-                raise SceneError(where, f"material names must be strings, got {m!r}")
+                raise SceneError(where, f"material names must be strings, got {_shown(m)}")
         object.__setattr__(self, "materials", mats)
         a, b = self.segments()
         length = np.hypot(*(b - a).T)
@@ -176,7 +182,7 @@ def _as_list(where, name, value):
         return list(value)
     if isinstance(value, (list, tuple)):
         return list(value)
-    raise SceneError(where, f"'{name}' must be a list, got {value!r}")
+    raise SceneError(where, f"'{name}' must be a list, got {_shown(value)}")
 
 
 @dataclass(frozen=True)
@@ -226,7 +232,7 @@ class Camera:
             raise SceneError(where, f"'fov' must be below 180 degrees, got {fov}")
         object.__setattr__(self, "fov", fov)
         if isinstance(self.pixels, bool) or not isinstance(self.pixels, (int, np.integer)):
-            raise SceneError(where, f"'pixels' must be a whole number, got {self.pixels!r}")
+            raise SceneError(where, f"'pixels' must be a whole number, got {_shown(self.pixels)}")
         if self.pixels < 1:
             raise SceneError(where, f"'pixels' must be at least 1, got {self.pixels}")
         object.__setattr__(self, "pixels", int(self.pixels))
