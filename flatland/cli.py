@@ -447,7 +447,7 @@ def main(argv: list[str] | None = None) -> int:
             _check_out(args.json, "--json", (".json",))
             return bench_main(args.quick, args.json)
         if args.command == "inspect":
-            from .inspector.view import run as inspect_run
+            from .inspector.app import run as inspect_run
             return inspect_run(args)
         if args.command == "figures":
             from .figures.gallery import run_cli as figures_run

@@ -23,7 +23,7 @@ from PIL import Image  # noqa: E402
 from flatland import Camera, Material, PointLight, Scene, Shape, load_scene, render_techniques  # noqa: E402
 from flatland.inspector import InspectorState  # noqa: E402
 from flatland.inspector.state import pass_seed, pass_sizes  # noqa: E402
-from flatland.inspector.view import Inspector, screenshot  # noqa: E402
+from flatland.inspector.app import Inspector, screenshot  # noqa: E402
 from flatland.kernels.scenedata import POINT_LIGHT, SEGMENT_LIGHT  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -129,7 +129,6 @@ def test_length_changes_the_strips(inspector):
     ins.set_length(4)                       # the slider, through its callback
     assert ins.state.length == 4
     assert technique_rows() == list(range(6))          # k + 2 techniques
-    assert len(ins.tech_radio.labels) == 4 + 3         # all, s = 0 … 5
     after = strip_data(ins, "image")
     assert not np.allclose(before, after)
     im = ins.state.images()
@@ -137,7 +136,7 @@ def test_length_changes_the_strips(inspector):
     for s in range(6):
         if im.can_sample[s]:
             assert np.allclose(strip_data(ins, "unweighted", s), im.unweighted[s] / v.white)
-            assert np.allclose(strip_data(ins, "weight", s), im.weights[s])
+            assert np.allclose(strip_data(ins, "share", s), im.shares[s])
         else:
             assert ("unweighted", s) not in v.strip_images
 
@@ -146,7 +145,7 @@ def test_technique_and_pixel_click_draw_the_paths_and_numbers(inspector):
     ins = inspector("cornell", length=3)
     ins.set_technique(2)
     assert ins.state.technique == 2
-    ins.click_pixel(30)
+    ins.click_pixel(30, technique=2)
     st = ins.state
     assert st.pixel == 30 and st.technique == 2
     paths = st.visible_paths()
@@ -173,7 +172,7 @@ def test_technique_and_pixel_click_draw_the_paths_and_numbers(inspector):
     # clicking a technique's strip selects that technique too
     ins.click_pixel(31, technique=1)
     assert st.pixel == 31 and st.technique == 1
-    assert ins.tech_radio.value_selected == "s=1 t=3"
+    assert "s=1, t=3" in ins.view.title.get_text()
     assert all(a["path"].s == 1 for a in ins.view.path_artists)
     # keys: next path, pixel to the right
     n = len(st.visible_paths())
@@ -202,7 +201,8 @@ def test_dragging_the_light_moves_it_and_rerenders(inspector):
     lights = [i for i, kind in enumerate(st.sd.light_type) if kind == SEGMENT_LIGHT]
     assert np.allclose(st.sd.light_pos[lights[0]], to)
     assert not np.allclose(strip_data(ins, "image"), old_image)
-    assert len(ins.drag_render_seconds) == 4
+    assert len(ins.drag_render_seconds) == 3       # live=False: every motion renders; the
+    #                                                release at the last motion's place does not
     TIMINGS["first re-render during drag"] = max(ins.drag_render_seconds)
     assert all(0 < t < 30 for t in ins.drag_render_seconds)      # sanity, not a speed test
     # the timer's callback refines, pass by pass, to the sample count
@@ -250,11 +250,10 @@ def test_light_size_keeps_power_and_point_lights_grow(inspector):
 
 def test_mis_heuristic_changes_the_weights(inspector):
     ins = inspector("cornell", length=3)
-    ins.set_technique(2)
-    ins.click_pixel(20)
+    ins.click_pixel(20, technique=2)
     st = ins.state
     balance = [p.weights.copy() for p in st.visible_paths()]
-    weight_strip = strip_data(ins, "weight", 2)
+    weight_strip = strip_data(ins, "share", 2)
     ins.set_mis("power")                        # the radio button, through its callback
     assert st.mis == "power"
     power = [p.weights.copy() for p in st.visible_paths()]
@@ -265,7 +264,7 @@ def test_mis_heuristic_changes_the_weights(inspector):
         assert np.allclose(p.weights, p.fast_weights, rtol=1e-6, atol=1e-9)
     rows = ins.view.table_rows
     assert abs(sum(float(r["weight"]) for r in rows) - 1) < 5 * 5e-4
-    assert not np.allclose(strip_data(ins, "weight", 2), weight_strip)
+    assert not np.allclose(strip_data(ins, "share", 2), weight_strip)
     assert "power heuristic" in " ".join(t.get_text() for t in ins.view.path_ax.texts)
 
 
@@ -295,6 +294,157 @@ def test_cli_rejects_a_screenshot_that_is_not_png(tmp_path, capsys):
     from flatland.cli import main
     assert main(["inspect", "furnace", "--screenshot", str(tmp_path / "f.jpg")]) == 2
     assert "--screenshot" in capsys.readouterr().err
+
+
+# --- what issue 11 found: panels that agree, keys that do not clash, a layout that fits ------
+
+
+def test_pixel_shares_sum_to_one_and_each_panel_says_what_it_shows(inspector):
+    """The pixel table's column is a technique's share of the pixel (Σ = 1 over s); the
+    path table's is one path's weights (Σ = 1 over s'); the per-pixel ratio
+    weighted/unweighted, which does not sum to 1, is shown nowhere."""
+    ins = inspector("glass_and_mirror" if "glass_and_mirror" in _names() else "cornell",
+                    length=3, spp=32)
+    st = ins.state
+    im = st.images()
+    for j in range(0, st.n_pixels, 7):
+        ins.click_pixel(j)
+        shares = [r["share"] for r in ins.view.estimate_rows]
+        if im.image[j] > 0:
+            assert abs(sum(shares) - 1) < 1e-9
+        assert np.allclose(shares, im.shares[:, j])
+    texts = " ".join(t.get_text() for t in ins.view.est_ax.texts)
+    assert "share" in texts and "Σ share" in texts
+    path_texts = " ".join(t.get_text() for t in ins.view.path_ax.texts)
+    assert "one path" in path_texts and "Σ w_s(x̄)" in path_texts
+    # the ratio the old w column showed can exceed one in sum: it is not what is shown
+    assert np.allclose(im.shares.sum(axis=0)[im.image > 0], 1.0)
+
+
+def _names():
+    from flatland import builtin_names
+    return builtin_names()
+
+
+def test_selected_path_does_not_change_while_refining(inspector):
+    ins = inspector("cornell", length=3, spp=64, first_spp=1)
+    st = ins.state
+    ins.click_pixel(20)
+    first = st.selected_path
+    seen = []
+    while st.step():
+        ins.redraw()
+        seen.append(st.selected_path)
+    assert seen and all(p is first for p in seen)
+    assert first.weighted == max(p.weighted for p in st.visible_paths())
+
+
+def test_clicking_the_combined_strip_selects_every_technique(inspector):
+    ins = inspector("cornell", length=3)
+    ins.click_pixel(12, technique=2)
+    assert ins.state.technique == 2
+    ins.click_pixel(13)                           # the combined strip
+    assert ins.state.technique is None and ins.state.pixel == 13
+    # a technique's label, left of its strips, selects it without moving the pixel
+    x, y = ins.strip_point(0, technique=1, row="share")
+    bb = ins.view.strip_ax.bbox
+    ins._event_px("button_press_event", bb.x0 - 0.5 * ins.view.layout.label_width * bb.width, y,
+                  button=1)
+    assert ins.state.technique == 1 and ins.state.pixel == 13
+
+
+def test_pixel_cone_stops_at_the_first_wall():
+    scene = small("cornell", 32)
+    st = InspectorState(scene, length=2, spp=1)
+    lo, hi = scene.bounds()
+    for j in (0, 16, 31):
+        cone = st.pixel_cone(j)
+        assert np.allclose(cone[0], scene.camera.position)
+        assert np.all(cone[1:] >= lo - 1e-9) and np.all(cone[1:] <= hi + 1e-9)
+    # a wall in front of the camera: every ray of the cone ends on it
+    wall_y = scene.camera.position[1] + 0.1 * scene.camera.direction[1]
+    d = np.asarray(scene.camera.direction)
+    c = np.asarray(scene.camera.position)
+    n = np.array([-d[1], d[0]])
+    a, b = c + 0.2 * d - 5 * n, c + 0.2 * d + 5 * n
+    blocked = Scene(camera=scene.camera, materials=scene.materials,
+                    shapes=list(scene.shapes) + [Shape(points=[a, b], materials="wall"
+                                                       if "wall" in scene.materials
+                                                       else next(iter(scene.materials)))],
+                    lights=scene.lights, name="blocked")
+    st2 = InspectorState(blocked, length=2, spp=1)
+    cone = st2.pixel_cone(16)
+    dist_along = (cone[1:] - c) @ d
+    assert np.allclose(dist_along, 0.2, atol=1e-9)
+    del wall_y
+
+
+def test_keys_do_not_reach_matplotlib_and_are_all_in_the_help(inspector):
+    import matplotlib.pyplot as plt
+    from flatland.inspector.view import HELP
+    ins = inspector("cornell", length=3)
+    assert getattr(ins.fig.canvas.manager, "key_press_handler_id", None) is None
+    ax = ins.view.scene_ax
+    grid_before = ax.xaxis._major_tick_kw.get("gridOn", False)
+    ins.press_key("g")                   # matplotlib's grid key: passed on? it must not be
+    assert ax.xaxis._major_tick_kw.get("gridOn", False) == grid_before
+    st = ins.state
+    n, i0 = len(st.visible_paths()), st.path_index
+    assert n > 1
+    ins.press_key("p")                   # matplotlib's pan key: here, the previous path
+    assert st.path_index == (i0 - 1) % n
+    ins.press_key("right")               # matplotlib's forward key: here, the next path
+    assert st.path_index == i0
+    ins.press_key("2")
+    assert st.technique == 2
+    ins.press_key("a")
+    assert st.technique is None
+    ins.press_key("9")                   # no technique 9 at k = 3: nothing happens
+    assert st.technique is None
+    ins.press_key("e")
+    assert ins.view.white is not None
+    keys = " ".join(k for k, _ in HELP)
+    for k in ("n", "→", "p", "←", "]", "[", "0", "9", "e", "s", "f", "q"):
+        assert k in keys
+    assert "a: all" in " ".join(w for _, w in HELP)
+    assert not ins.mis_radio._useblit     # the busy loop under ipympl
+    plt.close("all")
+
+
+@pytest.mark.parametrize("size", [(960, 840), (1280, 720), (1600, 900), (1920, 1080)])
+def test_layout_fits_without_overlap_or_clipping(size):
+    """Every text inside the figure and no two overlapping, at the four sizes, k = 1 … 8."""
+    from flatland.inspector.layout import compute_layout, overlaps
+    W, H = size
+    for k in (1, 2, 8):
+        L = compute_layout(W, H, 100, k + 2, 10, 5)
+        assert overlaps(L) == []
+    for k in (1, 8):
+        ins = Inspector(small("cornell", 64), length=k, spp=2, live=False, figsize=(W / 100, H / 100),
+                        max_length=8)
+        try:
+            ins.click_pixel(30)
+            assert ins.view.text_problems() == []
+        finally:
+            ins.close()
+
+
+def test_inspect_returns_the_inspector_without_displaying_it_twice(monkeypatch):
+    import flatland
+    import matplotlib.pyplot as plt
+    shown = []
+    monkeypatch.setattr(plt, "show", lambda *a, **k: shown.append(1))
+    before = plt.get_fignums()
+    ins = flatland.inspect(small("cornell", 32), length=2, spp=2)
+    try:
+        assert isinstance(ins, Inspector) and ins.state.length == 2
+        assert shown == []                         # Agg: nothing to display, nothing shown
+        assert "Inspector" in repr(ins)
+        with pytest.raises(flatland.SceneError, match="length"):
+            flatland.inspect("cornell", length=0)
+    finally:
+        ins.close()
+    assert plt.get_fignums() == before
 
 
 def teardown_module(module):

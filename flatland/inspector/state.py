@@ -530,6 +530,10 @@ class InspectorState:
             self._path_index = None
         return self.pixel_paths
 
+    def drop_pixel_paths(self):
+        """Sample the pixel's paths again at the next look (e.g. with a new ``max_pairs``)."""
+        self._pixel_paths = None
+
     def select_path(self, i: int):
         """Make the i-th of :meth:`visible_paths` the selected one (wraps around)."""
         n = len(self.visible_paths())
@@ -540,16 +544,16 @@ class InspectorState:
         """Index of the selected path in :meth:`visible_paths`.
 
         Until one is chosen: the first path of the chosen technique, or, showing every
-        technique, the path of the technique that carries the largest share of the
-        pixel's combined value (its MIS-weighted estimate), the one a student asks about.
+        technique, the path whose weighted estimate w_s(x̄) f_j(x̄)/p_s(x̄) is largest,
+        the one a student asks about.  It depends on the pixel's paths alone (a fixed
+        seed), never on the progressive passes, so refining does not change it.
         """
         if self._path_index is not None:
             return self._path_index
         paths = self.visible_paths()
         if self.technique is not None or not paths:
             return 0
-        weighted = self.images().weighted[:, self.pixel]
-        return int(np.argmax([weighted[p.s] for p in paths]))
+        return int(np.argmax([p.weighted for p in paths]))
 
     def move_light(self, index: int, position) -> None:
         """Put light ``index``'s centre at ``position`` and start the render again."""
@@ -660,6 +664,26 @@ class InspectorState:
             if best_key is None or key > best_key:
                 best, best_key = j, key
         return best
+
+    def pixel_cone(self, j: int, rays: int = 24) -> np.ndarray:
+        """The part of the plane pixel j sees: the camera, then where ``rays`` rays across
+        the pixel first hit the scene (a polygon; rays that miss end at twice the scene's size).
+
+        From the centre of the lens; for a thin lens the pixel sees a little more.
+        """
+        from ..kernels.geometry import intersect_many
+        j = self._check_pixel(j)
+        cam = self.scene.camera
+        c, d, r = np.asarray(cam.position, float), np.asarray(cam.direction), np.asarray(cam.right)
+        u = -cam.tan_half + (j + np.linspace(0.0, 1.0, rays)) * cam.pixel_width
+        dirs = d[None, :] + u[:, None] * r[None, :]
+        dirs /= np.hypot(dirs[:, 0], dirs[:, 1])[:, None]
+        far = 2.0 * float(self.sd.scene_size)
+        t = np.empty(rays)
+        seg = np.empty(rays, dtype=np.int64)
+        intersect_many(self.sd, np.repeat(c[None, :], rays, axis=0), dirs, 1e-9, far, t, seg)
+        t = np.where(np.isfinite(t) & (seg >= 0), t, far)
+        return np.vstack([c[None, :], c + t[:, None] * dirs])
 
     def light_at(self, xy, tolerance: float) -> int | None:
         """The light nearest to ``xy`` within ``tolerance`` (world units), or None."""
