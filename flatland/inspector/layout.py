@@ -39,7 +39,7 @@ MONO_EM = 0.602
 GROUP_LINES = 2.3
 #: characters the two tables need across the right column (the strip labels sit above
 #: the pixel table, beside the strips)
-TABLE_CHARS = 50 + 44
+TABLE_CHARS = 47 + 47
 LABEL_CHARS = 17
 #: characters the left column's controls need (MIS radio + help)
 HELP_CHARS = 12 + 34
@@ -120,7 +120,7 @@ def compute_layout(width: int, height: int, dpi: float, n_techniques: int,
     strip_top = top + 1.4 * L                       # room for the exposure and the colour bar
     strip_bottom = table_top - 2.4 * L              # room for the pixel ticks and "pixel j"
     out.rects["strips"] = rect(strip_x0, strip_top, W - m, strip_bottom)
-    est_w = (W - m - right_x0) * 50 / TABLE_CHARS
+    est_w = (W - m - right_x0) * 47 / TABLE_CHARS
     out.rects["pixel_table"] = rect(right_x0, table_top, right_x0 + est_w - m, H - m)
     out.rects["path_table"] = rect(right_x0 + est_w, table_top, W - m, H - m)
     out.table_line = L / table_h

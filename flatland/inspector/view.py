@@ -575,7 +575,7 @@ class InspectorView:
         line, lines = self.layout.table_line, self._est_lines
         for t in lines:
             t.set_text("")
-        self._set_line(lines, 0, f"pixel j = {j}: each technique's estimate of it", y=1.0,
+        self._set_line(lines, 0, f"pixel j = {j}: its estimate by each technique", y=1.0,
                        weight="bold")
         self._set_line(lines, 1, f"combined I = {im.image[j]:.4g} ± {im.image_stderr[j]:.2g}",
                        y=1 - line, color=ACCENT)
