@@ -6,6 +6,7 @@
     flatland view SCENE --out plane.png|plane.npz [--length K | --max-length K] [--by-length]
                   [--what fluence|importance|both] [--paths N] [--extent X0 X1 Y0 Y1]
                   [--size W H] [--seed S]
+    flatland lessons --out DIR [--solutions]   # the lessons as notebooks
     flatland scenes                      # list the built-in scenes
 
 SCENE is a ``.toml`` file or the name of a built-in scene.  Bad input ends in one
@@ -72,6 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks: rays, techniques, scaling, threads, start-up")
     bench.add_argument("--quick", action="store_true", help="small sizes (under 3 minutes)")
     bench.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    bench.add_argument("--inspector", action="store_true",
+                       help="only the inspector's responsiveness (click, refinement, idle; on Agg)")
 
     i = sub.add_parser("inspect", help="live inspector: how a pixel got its value, "
                        "technique by technique (--screenshot FILE: headless .png)")
@@ -116,6 +119,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="cells across and down, default 512 across (the height from the extent)")
     v.add_argument("--seed", type=int, default=0, help="random seed, default 0")
     v.add_argument("--quiet", "-q", action="store_true", help="print nothing")
+    les = sub.add_parser("lessons", help="write the lessons as Jupyter notebooks (.ipynb)")
+    les.add_argument("--out", "-o", default="flatland-lessons",
+                     help="folder to write to, default flatland-lessons/")
+    les.add_argument("--solutions", action="store_true",
+                     help="also the solutions, in OUT/solutions/")
+    les.add_argument("--force", action="store_true",
+                     help="overwrite notebooks that exist (they may hold your answers)")
 
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
@@ -445,6 +455,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "bench":
             from .bench import main as bench_main
             _check_out(args.json, "--json", (".json",))
+            if args.inspector:
+                from .bench.inspector import main as inspector_bench
+                return inspector_bench(args.json)
             return bench_main(args.quick, args.json)
         if args.command == "inspect":
             from .inspector.app import run as inspect_run
@@ -454,6 +467,11 @@ def main(argv: list[str] | None = None) -> int:
             return figures_run(args)
         if args.command == "view":
             return _view(args)
+        if args.command == "lessons":
+            from .lessons.notebooks import write_notebooks
+            written = write_notebooks(args.out, solutions=args.solutions, force=args.force)
+            print(f"wrote {len(written)} notebooks to {args.out}/ (open them with: jupyter lab {args.out})")
+            return 0
         if args.command == "scenes":
             from . import builtin_names
             print("\n".join(builtin_names()))

@@ -103,6 +103,11 @@ class Inspector:
         self._draw_requested = None
         self.draw_seconds = 0.0         # request → drawn, of the latest draw
         self.draws = 0                  # completed draws (draw_event), for the benchmark
+        self.blits = 0                  # of which blits of the dynamic artists only
+        # Agg canvases (Tk, Qt, Agg itself) blit; ipympl's cannot (it sends whole PNG diffs)
+        self.blit = bool(getattr(fig.canvas, "supports_blit", False)) and not in_notebook()
+        self._background = None
+        self._background_key = None
         self.drag_render_seconds: list[float] = []   # first-pass times during drags
         self._make_widgets()
         canvas = self.fig.canvas
@@ -232,11 +237,43 @@ class Inspector:
         self._request_draw()
 
     def _request_draw(self):
-        self._draw_pending = True
+        """Blit the changed artists over the cached background if the canvas can and nothing
+        else changed since it was cached; else ask for a full draw when idle."""
         self._draw_requested = time.perf_counter()
+        if self.blit and self._background is not None \
+                and self._background_key == self.view.layout_revision():
+            self._set_animated(True)
+            self._blit_dynamic(restore=True)
+            self.draw_seconds = time.perf_counter() - self._draw_requested
+            self._draw_requested = None
+            self.draws += 1
+            self.blits += 1
+            return
+        self._draw_pending = True
+        self._set_animated(self.blit)
         self.fig.canvas.draw_idle()
 
+    def _set_animated(self, flag: bool):
+        for a in self.view.dynamic_artists():
+            a.set_animated(flag)
+
+    def _blit_dynamic(self, restore: bool):
+        canvas = self.fig.canvas
+        if restore:
+            canvas.restore_region(self._background)
+        for a in self.view.dynamic_artists():
+            if a.get_visible():
+                self.fig.draw_artist(a)
+        canvas.blit(self.fig.bbox)
+
     def _on_draw(self, event):
+        """After a full draw (without the dynamic artists, when blitting): cache it, draw them."""
+        if self.blit:
+            canvas = self.fig.canvas
+            self._set_animated(True)
+            self._background = canvas.copy_from_bbox(self.fig.bbox)
+            self._background_key = self.view.layout_revision()
+            self._blit_dynamic(restore=False)
         if self._draw_requested is not None:
             self.draw_seconds = time.perf_counter() - self._draw_requested
         self._draw_pending = False
@@ -552,7 +589,12 @@ class Inspector:
         """A PNG of the figure (by default at its own size: 16 × 9 in at 100 dpi, 1600 × 900)."""
         self.view.update()
         self._sync_widgets()
-        self.fig.savefig(path, dpi=dpi or self.fig.dpi, facecolor=self.fig.get_facecolor())
+        self._set_animated(False)       # savefig leaves animated artists out
+        try:
+            self.fig.savefig(path, dpi=dpi or self.fig.dpi, facecolor=self.fig.get_facecolor())
+        finally:
+            self._set_animated(self.blit)
+            self._background = None     # savefig drew at another size, maybe
 
     def show(self, block=None):
         """Display it: once in a notebook (ipympl), else a window (``plt.show``)."""

@@ -510,10 +510,6 @@ class InspectorView:
             P = len(im.image)
             self._tech_box.set_bounds(-0.004 * P, r0["y0"] - 0.04, 1.008 * P, r1["y1"] - r0["y0"] + 0.08)
             self._tech_box.set_visible(True)
-        for t in self._row_labels:
-            t.set_weight("normal")
-        if s is not None:
-            self._row_labels[1 + 4 * index[s]].set_weight("bold")
         self._exposure_text.set_text(f"radiance: white = {self.white:.3g} W·m⁻¹·rad⁻¹ (sRGB)")
 
     # --- numbers --------------------------------------------------------------------------
@@ -684,6 +680,29 @@ class InspectorView:
         self.title.set_text(f"{st.scene.name} · length k = {st.length} · {tech}")
         state = "refining…" if not st.done else "done"
         self.status.set_text(f"{im.spp} spp in {len(st.passes)} passes, {im.seconds:.2f} s · {state}")
+
+    # --- what changes between two draws ---------------------------------------------------
+
+    def dynamic_artists(self) -> list:
+        """The artists a click, a pass or a drag changes (drawn over a cached background when
+        the canvas can blit); everything else changes only with the layout."""
+        out = [self.cone, self.cone_edges, self.title, self.status]
+        out += self._light_extra
+        for slot in self._path_pool:
+            out += list(slot.values())
+        out += self._labels
+        out += list(self.strip_images.values())
+        if self._strip_key is not None:
+            out += [self._pixel_box, self._pixel_mark, self._tech_box, self._exposure_text]
+        if self._tables_key is not None:
+            out += self._est_lines + self._path_lines
+            out += [a for bg, bar, _ in self._bars for a in (bg, bar)]
+        return sorted(out, key=lambda a: a.get_zorder())     # drawn over the background in order
+
+    def layout_revision(self):
+        """Changes whenever static artists were made or removed (then a cached background
+        is stale); new dynamic artists (lights, path lines) are not in it anyway."""
+        return (self._layout_key, self._strip_key, self._tables_key)
 
     # --- checks ---------------------------------------------------------------------------
 
