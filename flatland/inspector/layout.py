@@ -42,7 +42,7 @@ GROUP_LINES = 2.3
 TABLE_CHARS = 47 + 47
 LABEL_CHARS = 17
 #: characters the left column's controls need (MIS radio + help)
-HELP_CHARS = 12 + 34
+HELP_CHARS = 13.5 + 34
 #: lines the scene needs at least (a square of about this many lines)
 SCENE_LINES = 12
 
@@ -129,7 +129,7 @@ def compute_layout(width: int, height: int, dpi: float, n_techniques: int,
     # left column: the controls at the bottom, the sliders above them, the scene on top
     help_h = max(help_lines * 1.12 + 1.3, (mis_options + 1) * 1.3) * L
     help_top = H - m - help_h
-    mis_w = 12 * ch
+    mis_w = 13.5 * ch
     out.rects["mis"] = rect(m, help_top, m + mis_w, help_top + (mis_options + 1) * 1.3 * L)
     out.rects["help"] = rect(m + mis_w + m, help_top, split - m, H - m)
     out.help_line = 1.12 * L / help_h

@@ -369,11 +369,16 @@ class InspectorView:
             offset = 0.025 * self.size
             centre = sel.positions.mean(axis=0)
             fs = 1.25 * self.layout.font
+            ax = self.scene_ax
+            (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+            pad = 0.03 * max(x1 - x0, y1 - y0)       # a label stays inside the scene
             for i, x in enumerate(sel.positions):
                 away = x - centre
                 away = away / (np.hypot(*away) or 1.0)
+                at = x + offset * away
+                at = (float(np.clip(at[0], x0 + pad, x1 - pad)), float(np.clip(at[1], y0 + pad, y1 - pad)))
                 t = self._labels[i]
-                t.set(text=vertex_name(i), position=x + offset * away, visible=True, fontsize=fs,
+                t.set(text=vertex_name(i), position=at, visible=True, fontsize=fs,
                       color=WARM if i < sel.s else COOL)
             for a in self.path_artists:
                 if a["selected"]:
