@@ -450,3 +450,33 @@ def test_inspect_returns_the_inspector_without_displaying_it_twice(monkeypatch):
 def teardown_module(module):
     if TIMINGS:
         print("\ninspector timings: " + ", ".join(f"{k} {v:.3f} s" for k, v in TIMINGS.items()))
+
+
+def test_blitted_updates_show_what_a_full_draw_shows(inspector, tmp_path):
+    """Clicks and refinement passes blit only their panels over the cached background; the
+    canvas must then look like the figure drawn whole (savefig)."""
+    ins = inspector("cornell", length=3, spp=64, first_spp=1)
+    assert ins.blit                      # Agg can blit
+    ins.live = True
+    ins.click_pixel(20)
+    ins.press_key("n")
+    ins.click_pixel(70, technique=1)
+    ins._kick()
+    blits = ins.blits
+    assert blits >= 2                    # the key and the second click
+    for _ in range(3):                   # refinement ticks: header, strips, pixel table only
+        ins._on_timer()
+    assert ins.blits > blits and ins.state.done
+    blitted = np.asarray(ins.fig.canvas.buffer_rgba())[..., :3].astype(int)
+    ins.save(tmp_path / "whole.png")
+    whole = np.asarray(Image.open(tmp_path / "whole.png").convert("RGB")).astype(int)
+    assert blitted.shape == whole.shape
+    # glyph edges may land a pixel apart; a stale or misplaced panel differs in whole blocks
+    H, W = (s - s % 8 for s in whole.shape[:2])
+
+    def blocks(im):
+        return im[:H, :W].reshape(H // 8, 8, W // 8, 8, 3).mean(axis=(1, 3))
+    # (and a translucent cone or path drawn over a wall instead of under it, in a few blocks)
+    off = (np.abs(blocks(blitted) - blocks(whole)).max(axis=2) > 25).mean()
+    assert off < 1e-3, f"{off:.2%} of the 8 × 8 blocks differ"
+    assert np.abs(blitted - whole).mean() < 1.5

@@ -229,21 +229,26 @@ class Inspector:
 
     # --- drawing: coalesced ----------------------------------------------------------------------
 
-    def redraw(self):
-        """Update the artists and ask for a draw now (handlers call :meth:`_touch` instead)."""
+    def redraw(self, groups=None):
+        """Update the artists and show them now (handlers call :meth:`_touch` instead).
+
+        ``groups``: the panels that changed (:data:`InspectorView.GROUPS`), or None for all:
+        when blitting, only their regions are drawn again.
+        """
         self.view.update()
+        self._set_animated(self.blit)   # before a widget's own draw_idle draws the figure
         self._sync_widgets()
         self._dirty = False
-        self._request_draw()
+        self._request_draw(groups)
 
-    def _request_draw(self):
+    def _request_draw(self, groups=None):
         """Blit the changed artists over the cached background if the canvas can and nothing
         else changed since it was cached; else ask for a full draw when idle."""
         self._draw_requested = time.perf_counter()
         if self.blit and self._background is not None \
                 and self._background_key == self.view.layout_revision():
             self._set_animated(True)
-            self._blit_dynamic(restore=True)
+            self._blit_dynamic(groups)
             self.draw_seconds = time.perf_counter() - self._draw_requested
             self._draw_requested = None
             self.draws += 1
@@ -257,22 +262,41 @@ class Inspector:
         for a in self.view.dynamic_artists():
             a.set_animated(flag)
 
-    def _blit_dynamic(self, restore: bool):
+    def _blit_dynamic(self, groups=None, restore: bool = True):
+        """Restore each group's region from the background, draw its artists, blit it."""
         canvas = self.fig.canvas
-        if restore:
-            canvas.restore_region(self._background)
-        for a in self.view.dynamic_artists():
-            if a.get_visible():
-                self.fig.draw_artist(a)
-        canvas.blit(self.fig.bbox)
+        dynamic = self.view.dynamic_groups()
+        names = self.view.GROUPS if groups is None else groups
+        H = canvas.get_width_height(physical=True)[1]
+        for name in names:
+            x0, y0, x1, y1 = self.view.group_region(name)
+            if restore:
+                # restore_region's box counts y down from the top; xy is an offset (none)
+                box = (max(0, int(math.floor(x0))), max(0, int(math.floor(H - y1))),
+                       int(math.ceil(x1)), int(math.ceil(H - y0)))
+                canvas.restore_region(self._background, bbox=box, xy=(0, 0))
+            for a in dynamic[name]:
+                if a.get_visible():
+                    self.fig.draw_artist(a)
+        if groups is None or not restore:
+            canvas.blit(self.fig.bbox)
+        else:
+            from matplotlib.transforms import Bbox
+            for name in names:
+                x0, y0, x1, y1 = self.view.group_region(name)
+                canvas.blit(Bbox.from_extents(x0, y0, x1, y1))
 
     def _on_draw(self, event):
         """After a full draw (without the dynamic artists, when blitting): cache it, draw them."""
         if self.blit:
             canvas = self.fig.canvas
+            dynamic = self.view.dynamic_artists()
+            if all(a.get_animated() for a in dynamic):     # a clean background: keep it
+                self._background = canvas.copy_from_bbox(self.fig.bbox)
+                self._background_key = self.view.layout_revision()
+            else:                                        # drawn in it: the next draw is whole
+                self._background = None
             self._set_animated(True)
-            self._background = canvas.copy_from_bbox(self.fig.bbox)
-            self._background_key = self.view.layout_revision()
             self._blit_dynamic(restore=False)
         if self._draw_requested is not None:
             self.draw_seconds = time.perf_counter() - self._draw_requested
@@ -480,7 +504,9 @@ class Inspector:
             while self.state.step():
                 if time.perf_counter() - start > budget:
                     break
-            self._dirty = True
+            if not self._dirty:         # only passes since the last picture
+                self.redraw(groups=("header", "strips", "pixel_table"))
+                return
         if self._dirty:
             self.redraw()
             return

@@ -153,7 +153,7 @@ class InspectorView:
                          ("spp", self.spp_ax), ("size", self.size_ax)):
             ax.set_position(L[name])
         fs = L.font
-        lx, ly = 0.6 * L.line / W, 1 - 0.75 * L.line / H
+        lx, ly = 0.6 * L.line / W, 1 - 0.7 * L.line / H
         self.title.set_position((lx, ly))
         self.title.set_fontsize(1.3 * fs)
         self.status.set_position((1 - lx, ly))
@@ -601,7 +601,7 @@ class InspectorView:
         self._set_line(lines, 4 + S, "a share averages the path weights w over all the",
                        y=1 - (4.5 + S) * line, color=GREY, family="DejaVu Sans",
                        fontsize=0.85 * self.layout.font)
-        self._set_line(lines, 5 + S, f"paths of the pixel ({im.spp} spp); the table right is one path's",
+        self._set_line(lines, 5 + S, "paths of the pixel; the table right is one path's",
                        y=1 - (5.35 + S) * line, color=GREY, family="DejaVu Sans",
                        fontsize=0.85 * self.layout.font)
 
@@ -688,21 +688,48 @@ class InspectorView:
 
     # --- what changes between two draws ---------------------------------------------------
 
-    def dynamic_artists(self) -> list:
-        """The artists a click, a pass or a drag changes (drawn over a cached background when
-        the canvas can blit); everything else changes only with the layout."""
-        out = [self.cone, self.cone_edges, self.title, self.status]
-        out += self._light_extra
+    #: the groups of dynamic artists, each redrawn over its own region (see group_region)
+    GROUPS = ("header", "scene", "strips", "pixel_table", "path_table")
+
+    def dynamic_groups(self) -> dict:
+        """The artists a click, a pass or a drag changes, by panel (drawn over a cached
+        background when the canvas can blit); everything else changes only with the layout."""
+        scene = [self.cone, self.cone_edges] + list(self._light_extra) + list(self._labels)
         for slot in self._path_pool:
-            out += list(slot.values())
-        out += self._labels
-        out += list(self.strip_images.values())
+            scene += list(slot.values())
+        strips = list(self.strip_images.values())
         if self._strip_key is not None:
-            out += [self._pixel_box, self._pixel_mark, self._tech_box, self._exposure_text]
+            strips += [self._pixel_box, self._pixel_mark, self._tech_box, self._exposure_text]
+        est, path = [], []
         if self._tables_key is not None:
-            out += self._est_lines + self._path_lines
-            out += [a for bg, bar, _ in self._bars for a in (bg, bar)]
-        return sorted(out, key=lambda a: a.get_zorder())     # drawn over the background in order
+            est = list(self._est_lines)
+            path = list(self._path_lines) + [a for bg, bar, _ in self._bars for a in (bg, bar)]
+        groups = dict(header=[self.title, self.status], scene=scene, strips=strips,
+                      pixel_table=est, path_table=path)
+        return {k: sorted(v, key=lambda a: a.get_zorder()) for k, v in groups.items()}
+
+    def dynamic_artists(self) -> list:
+        return [a for g in self.dynamic_groups().values() for a in g]
+
+    def group_region(self, name):
+        """(x0, y0, x1, y1) in display pixels (y up) that holds group ``name``'s artists and
+        no other group's: restored from the background before they are drawn again."""
+        W, H = self.fig.canvas.get_width_height(physical=True)
+        r = self.fig.canvas.device_pixel_ratio
+        L = self.layout.line * r
+        if name == "header":
+            return (0, H - 1.28 * L, W, H)
+        if name == "scene":
+            b = self.scene_ax.bbox
+            return (b.x0 - 2, b.y0 - 2, b.x1 + 2, b.y1 + 2)
+        if name == "strips":
+            b = self.strip_ax.bbox
+            return (b.x0 - 0.01 * b.width - 3, b.y0 - 3, min(W, b.x1 + 0.01 * b.width + 3),
+                    b.y1 + 1.3 * L)
+        e, p = self.est_ax.bbox, self.path_ax.bbox
+        if name == "pixel_table":
+            return (e.x0 - 2, 0, p.x0 - 1, e.y1 + 2)
+        return (p.x0 - 1, 0, W, p.y1 + 2)
 
     def layout_revision(self):
         """Changes whenever static artists were made or removed (then a cached background
