@@ -362,7 +362,6 @@ def test_pixel_cone_stops_at_the_first_wall():
         assert np.allclose(cone[0], scene.camera.position)
         assert np.all(cone[1:] >= lo - 1e-9) and np.all(cone[1:] <= hi + 1e-9)
     # a wall in front of the camera: every ray of the cone ends on it
-    wall_y = scene.camera.position[1] + 0.1 * scene.camera.direction[1]
     d = np.asarray(scene.camera.direction)
     c = np.asarray(scene.camera.position)
     n = np.array([-d[1], d[0]])
@@ -376,7 +375,6 @@ def test_pixel_cone_stops_at_the_first_wall():
     cone = st2.pixel_cone(16)
     dist_along = (cone[1:] - c) @ d
     assert np.allclose(dist_along, 0.2, atol=1e-9)
-    del wall_y
 
 
 def test_keys_do_not_reach_matplotlib_and_are_all_in_the_help(inspector):
@@ -480,3 +478,20 @@ def test_blitted_updates_show_what_a_full_draw_shows(inspector, tmp_path):
     off = (np.abs(blocks(blitted) - blocks(whole)).max(axis=2) > 25).mean()
     assert off < 1e-3, f"{off:.2%} of the 8 × 8 blocks differ"
     assert np.abs(blitted - whole).mean() < 1.5
+
+
+@pytest.mark.slow
+def test_bench_inspector_runs_and_reports_its_three_targets(tmp_path):
+    """``flatland bench --inspector`` runs (so it cannot rot); its numbers are printed, not asserted."""
+    out = tmp_path / "b.json"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    r = subprocess.run([sys.executable, "-m", "flatland.cli", "bench", "--inspector", "--json", str(out)],
+                       capture_output=True, text=True, timeout=1200, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    for what in ("click → paths on screen", "refinement to 1024 spp", "idle"):
+        assert what in r.stdout
+    import json
+    res = json.loads(out.read_text())
+    assert res["drag_renders"] == 1                 # 8 queued motions, one render: coalesced
+    assert res["refine_render_seconds"] > 0 and res["refine_on_screen_seconds"] >= res["refine_render_seconds"]
+    assert len(res["click_seconds"]) == 5 and all(t > 0 for t in res["click_seconds"])

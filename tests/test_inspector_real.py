@@ -150,7 +150,7 @@ def test_jupyterlab_click_changes_the_pixel_and_the_kernel_goes_idle(tmp_path):
         run_cell(0)
         time.sleep(1)
         run_cell(1)
-        canvas = WebDriverWait(driver, 300).until(
+        WebDriverWait(driver, 300).until(
             lambda d: d.find_elements(By.CSS_SELECTOR, ".jupyter-matplotlib-figure canvas"))
         assert len(driver.find_elements(By.CSS_SELECTOR, ".jupyter-matplotlib-figure")) == 1, \
             "the inspector was displayed more than once"

@@ -151,7 +151,6 @@ class Inspector:
 
     def _make_widgets(self):
         v, st = self.view, self.state
-        fs = v.layout.font
         style = dict(color=COOL, track_color=(0.88, 0.88, 0.86), initcolor="none")
         self.length_slider = Slider(v.length_ax, "length k", 1, self.max_length, valinit=st.length,
                                     valstep=1, valfmt="%d", **style)

@@ -168,7 +168,6 @@ class InspectorView:
             k.set_fontsize(0.95 * fs)
             w.set_fontsize(0.95 * fs)
         self._help_title.set_fontsize(fs)
-        self._cone_fix_fonts = True
         self._strip_key = None       # rebuilt at the next update, at the new font size
         self._tables_key = None
         return True
