@@ -65,7 +65,7 @@ NOTEBOOK_CELLS = [
     "%matplotlib widget",
     "import flatland\nins = flatland.inspect('cornell', length=2, spp=64, pixel=10)",
     "print('READY', ins.state.pixel)",
-    "x, y = ins.strip_point(90)\nW, H = ins.fig.canvas.get_width_height()\nprint('POINT', x, y, W, H)",
+    "x, y = ins.strip_point(90)\nW, H = ins.fig.canvas.get_width_height(physical=True)\nprint('POINT', x, y, W, H)",
     "print('PIXEL', ins.state.pixel, ins.state.technique, ins.state.done)",
 ]
 

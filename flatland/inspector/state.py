@@ -284,8 +284,9 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
                         choose: str = "contribution") -> PixelPaths:
     """Up to ``per_technique`` paths of each technique that contribute to ``pixel``.
 
-    Starts with ``pairs`` sub-path pairs (default 24 per pixel of the image, within
-    1024 … 4096) and, while a technique that ``can_sample`` (a bool per s; default
+    Starts with ``pairs`` sub-path pairs (default 8 per pixel of the image, within
+    1024 … 4096: a light-tracing path lands in the pixel about 8 times; a click must
+    answer within 0.3 s) and, while a technique that ``can_sample`` (a bool per s; default
     all) has found no path, draws ``max_pairs`` instead.  Pair i always comes from
     stream (seed, pixel, i), so the larger batch extends the smaller one.
 
@@ -304,7 +305,7 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
     S = k + 2
     wanted = np.ones(S, bool) if can_sample is None else np.asarray(can_sample, bool)
     if pairs is None:
-        pairs = int(min(max(24 * P, 1024), 4096))
+        pairs = int(min(max(8 * P, 1024), 4096))
     pairs = min(pairs, max(max_pairs, 1))
     while True:
         pos, seg, value, _, light, splat, weights_all = sample_technique_paths(

@@ -140,8 +140,11 @@ class InspectorView:
         return self.state.length + 2
 
     def apply_layout(self, force: bool = False):
-        """Place every panel for the canvas's current size (and the number of rows)."""
-        W, H = self.fig.canvas.get_width_height(physical=False)
+        """Place every panel for the canvas's current size (and the number of rows).
+
+        In physical pixels, which is what the figure's dpi counts (ipympl on a
+        high-density screen doubles both)."""
+        W, H = self.fig.canvas.get_width_height(physical=True)
         key = (W, H, self.fig.dpi, self.n_rows)
         if key == self._layout_key and not force:
             return False
@@ -480,7 +483,7 @@ class InspectorView:
 
     def _ax_px(self, ax):
         x, y, w, h = ax.get_position().bounds
-        W, H = self.fig.canvas.get_width_height(physical=False)
+        W, H = self.fig.canvas.get_width_height(physical=True)
         return w * W, h * H
 
     def strip_row(self, kind: str, s=None) -> dict:
@@ -714,8 +717,7 @@ class InspectorView:
         """(x0, y0, x1, y1) in display pixels (y up) that holds group ``name``'s artists and
         no other group's: restored from the background before they are drawn again."""
         W, H = self.fig.canvas.get_width_height(physical=True)
-        r = self.fig.canvas.device_pixel_ratio
-        L = self.layout.line * r
+        L = self.layout.line
         if name == "header":
             return (0, H - 1.28 * L, W, H)
         if name == "scene":
