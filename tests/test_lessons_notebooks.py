@@ -30,7 +30,7 @@ def test_flatland_lessons_writes_every_lesson_as_a_notebook(tmp_path):
     r = subprocess.run([sys.executable, "-m", "flatland.cli", "lessons", "--out", str(out),
                         "--solutions"], capture_output=True, text=True, env=_env(), timeout=300)
     assert r.returncode == 0, r.stderr
-    assert "wrote 12 notebooks" in r.stdout
+    assert f"wrote {2 * len(LESSONS)} notebooks" in r.stdout
     for src in LESSONS:
         for folder, source in ((out, src), (out / "solutions", src.parent / "solutions" / src.name)):
             nb = json.loads((folder / (src.stem + ".ipynb")).read_text())
