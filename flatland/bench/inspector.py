@@ -7,9 +7,9 @@ refinement done before timing) on a 1600 × 900 figure of the Cornell box, k = 3
   inspected yet, until the figure has been drawn with its paths and numbers (the
   press handler samples the pixel's paths, updates the artists and draws);
 * **refinement to 1024 spp on screen ≤ 1.5 × its render time**: from the change that
-  restarts the render (the MIS heuristic, set as its radio button's handler sets it;
-  the radio button's own redraw of the figure is not counted) until the last pass is
-  drawn, driving the inspector's own timer callback as an event loop does (a tick
+  restarts the render (a light put down elsewhere, as at the end of a drag; a widget
+  such as the MIS radio would add its own redraw of the whole figure) until the last
+  pass is drawn, driving the inspector's own timer callback as an event loop does (a tick
   every ``interval`` ms); the render time is the sum of the passes' own seconds;
 * **idle ≤ 1 s after the last interaction**: from the last event of an 8-motion drag
   of the light until the timer has stopped (nothing left to render or draw); the
@@ -77,17 +77,19 @@ def run(scene: str = "cornell", length: int = 3, spp: int = 1024, size=(1600, 90
         path_seconds.append(time.perf_counter() - t2)
         _loop(ins)
 
-    # a refinement from scratch to spp, on screen
-    other = "power" if ins.state.mis != "power" else "balance"
+    # a refinement from scratch to spp, on screen: restarted by a light put down somewhere
+    # else (the end of a drag; a widget would add its own redraw of the whole figure)
+    c = np.asarray(ins.state.lights[0].centre)
+    draws0 = ins.draws
     t0 = time.perf_counter()
-    ins.state.set_mis(other)        # what the radio's handler does, without its own redraw
+    ins.state.move_light(0, c + np.array([0.05, 0.0]) * ins.view.size)
     ins._touch()
     ins._kick()
     _loop(ins)
     on_screen = time.perf_counter() - t0
     render = sum(p.seconds for p in ins.state.passes)
+    draws_refine = ins.draws - draws0
     assert ins.state.done and ins.state.rendered_spp == spp
-    draws_refine = ins.draws
 
     # a drag: 8 motions queued together, then the release; idle when the timer stops
     st = ins.state
@@ -133,7 +135,7 @@ def report(r: dict) -> str:
              f"{statistics.median(r['path_sampling_seconds']):.3f} s); target ≤ "
              f"{TARGETS['click_seconds']} s: {ok(r['click_max'] <= TARGETS['click_seconds'])}",
              f"  refinement to {r['spp']} spp: rendered in {r['refine_render_seconds']:.3f} s "
-             f"({r['refine_passes']} passes), on screen after {r['refine_on_screen_seconds']:.3f} s "
+             f"({r['refine_passes']} passes, {r['refine_draws']} draws), on screen after {r['refine_on_screen_seconds']:.3f} s "
              f"= {r['refine_ratio']:.2f} × (target ≤ {TARGETS['refine_ratio']}: "
              f"{ok(r['refine_ratio'] <= TARGETS['refine_ratio'])})",
              f"  drag of 8 queued motions: {r['drag_renders']} render(s) of the light's latest "

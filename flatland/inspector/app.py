@@ -484,8 +484,8 @@ class Inspector:
 
     # --- the timer: drags, passes, draws -----------------------------------------------------
 
-    #: seconds of passes between two draws while refining, at least (and ≥ 2 draws' time)
-    PASS_BUDGET = 0.25
+    #: seconds of passes between two draws while refining, at least (and ≥ 4 draws' time)
+    PASS_BUDGET = 0.3
     #: a draw asked for but not done after this many seconds (no front end to show it,
     #: e.g. a notebook run by nbclient) is given up on
     DRAW_TIMEOUT = 2.0
@@ -499,7 +499,8 @@ class Inspector:
         self._draw_pending = False
         if not self.state.done:
             start = time.perf_counter()
-            budget = max(self.PASS_BUDGET, 2 * self.draw_seconds)
+            # at least 4 draws' time of passes per draw: the draws add at most a quarter
+            budget = max(self.PASS_BUDGET, 4 * self.draw_seconds)
             while self.state.step():
                 if time.perf_counter() - start > budget:
                     break
