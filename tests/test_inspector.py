@@ -402,7 +402,7 @@ def test_keys_do_not_reach_matplotlib_and_are_all_in_the_help(inspector):
     ins.press_key("e")
     assert ins.view.white is not None
     keys = " ".join(k for k, _ in HELP)
-    for k in ("n", "→", "p", "←", "]", "[", "0", "9", "e", "s", "f", "q"):
+    for k in ("n", "→", "p", "←", "]", "[", "0", "9", "e", "b", "s", "f", "q"):
         assert k in keys
     assert "a: all" in " ".join(w for _, w in HELP)
     assert not ins.mis_radio._useblit     # the busy loop under ipympl
@@ -495,3 +495,19 @@ def test_bench_inspector_runs_and_reports_its_three_targets(tmp_path):
     assert res["drag_renders"] == 1                 # 8 queued motions, one render: coalesced
     assert res["refine_render_seconds"] > 0 and res["refine_on_screen_seconds"] >= res["refine_render_seconds"]
     assert len(res["click_seconds"]) == 5 and all(t > 0 for t in res["click_seconds"])
+
+
+def test_key_b_lays_the_plane_fluence_under_the_scene_and_takes_it_away(inspector):
+    import matplotlib.pyplot as plt
+    ins = inspector("cornell", length=2)
+    ins.BACKDROP_PATHS = 2000
+    ins.press_key("b")
+    bd = ins.view.backdrop
+    assert bd is not None
+    img = np.asarray(bd.get_array())
+    assert img.ndim == 3 and img.shape[1] == ins.BACKDROP_CELLS and img.std() > 0
+    (x0, x1), (y0, y1) = ins.view.scene_ax.get_xlim(), ins.view.scene_ax.get_ylim()
+    assert np.allclose(bd.get_extent(), (x0, x1, y0, y1))
+    ins.press_key("b")
+    assert ins.view.backdrop is None
+    plt.close("all")

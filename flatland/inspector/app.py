@@ -303,6 +303,27 @@ class Inspector:
         self._draw_requested = None
         self.draws += 1
 
+    #: light sub-paths behind the backdrop (about a second), and its width in cells
+    BACKDROP_PATHS = 100_000
+    BACKDROP_CELLS = 192
+
+    def toggle_backdrop(self):
+        """Key b: the plane's fluence (``flatland view``, lengths 1 … k, of the scene as it
+        is now) under the scene, or off again."""
+        if self.view.backdrop is not None:
+            self.view.set_backdrop(None, None)
+            return
+        from ..figures.plane import auto_white, tone
+        from ..integrators.plane import render_plane
+        st, ax = self.state, self.view.scene_ax
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        W = self.BACKDROP_CELLS
+        H = max(1, round(W * (y1 - y0) / (x1 - x0)))
+        r = render_plane(st.scene, "fluence", 1, st.length, self.BACKDROP_PATHS, (W, H),
+                         (x0, x1, y0, y1), seed=0)
+        rgb = np.asarray(tone(r.image, auto_white([r.image])))
+        self.view.set_backdrop(rgb[::-1], (x0, x1, y0, y1))   # row 0 of r is at the top
+
     def _touch(self):
         """The state changed: show it now, or (live, with a draw still on its way) at the next tick."""
         if self.live and self._draw_pending and self._timer_running:
@@ -471,6 +492,8 @@ class Inspector:
             st.select_pixel(int(np.clip(st.pixel + (1 if key == "]" else -1), 0, st.n_pixels - 1)))
         elif key == "e":
             self.view.white = None
+        elif key == "b":
+            self.toggle_backdrop()
         elif key == "a":
             st.set_technique(None)
         elif key is not None and len(key) == 1 and key.isdigit():

@@ -70,6 +70,7 @@ HELP = (
     ("] / [", "pixel right / left"),
     ("0 … 9", "technique s   a: all"),
     ("e", "re-expose the strips"),
+    ("b", "the light's fluence under the scene"),
     ("s  f  q", "save · full screen · close"),
 )
 
