@@ -2,6 +2,7 @@
 
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--classes] [--quiet]
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
+    flatland mlt SCENE --length K --mutations N [--chains C] [--large-step P] [--seed S] --out FILE
     flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
     flatland view SCENE --out plane.png|plane.npz [--length K | --max-length K] [--by-length]
                   [--what fluence|importance|both] [--paths N] [--extent X0 X1 Y0 Y1]
@@ -55,6 +56,25 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", "-o", default=None, help="output file: .png (strips) or .npz (arrays)")
     _mis_arguments(b)
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
+
+    m = sub.add_parser("mlt", help="Metropolis light transport (primary sample space) of one "
+                       "path length, over the bidirectional estimator")
+    m.add_argument("scene", help="a .toml scene file or a built-in scene name")
+    m.add_argument("--length", "-k", type=int, required=True, help="path length k (edges)")
+    m.add_argument("--mutations", "-n", type=int, required=True, help="mutations per chain")
+    m.add_argument("--chains", type=int, default=16,
+                   help="independent chains (≥ 2; their spread is the standard error), default 16")
+    m.add_argument("--large-step", type=float, default=0.3,
+                   help="probability of a large step (all numbers fresh), default 0.3")
+    m.add_argument("--bootstrap", type=int, default=None,
+                   help="bootstrap points per chain, default max(10000, mutations/10)")
+    m.add_argument("--multiplexed", action="store_true",
+                   help="multiplexed MLT: the technique (s, t) is part of the chain's state")
+    m.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    m.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
+    m.add_argument("--out", "-o", required=True, help="output file: .png (strip) or .npz (arrays)")
+    _mis_arguments(m)
+    m.add_argument("--quiet", "-q", action="store_true", help="no summary")
 
     f = sub.add_parser("techniques", help="lecture figures: the table of techniques, every "
                        "technique of one path, high and low MIS weights")
@@ -436,11 +456,43 @@ def _view(args) -> int:
     return 0
 
 
+def _mlt(args) -> int:
+    from .integrators.mlt import check_mlt_settings, default_bootstrap, render_mlt
+    from .output import save_mlt
+
+    bootstrap = args.bootstrap if args.bootstrap is not None else default_bootstrap(args.mutations)
+    check_mlt_settings(args.length, args.mutations, args.chains, args.large_step, args.seed, bootstrap)
+    _check_out(args.out)
+    scene = _load(args)
+    with _Compiling(args.quiet):
+        r = render_mlt(scene, args.length, args.mutations, chains=args.chains,
+                       large_step=args.large_step, seed=args.seed, bootstrap=bootstrap,
+                       multiplexed=args.multiplexed, mis=args.mis, beta=args.beta)
+    if r.warning:
+        print(f"flatland: warning: {r.warning}", file=sys.stderr)
+    save_mlt(r, args.out)
+    if not args.quiet:
+        P = len(r.image)
+        err = r.chain_images.mean(axis=1).std(ddof=1) / r.chains ** 0.5
+        form = "multiplexed" if r.multiplexed else "PSSMLT"
+        print(f"{scene.name}: {form}, length {r.length}, {r.chains} chains × {r.mutations} "
+              f"mutations, large steps {r.large_step:g}, seed {r.seed}, {r.seconds:.2f} s")
+        print(f"  mean pixel {r.image.mean():.6g} ± {err:.2g} over {P} pixels; acceptance "
+              f"{r.acceptance:.3f} (large {r.acceptance_large:.3f}, small {r.acceptance_small:.3f})")
+        if r.technique_share is not None:
+            print("  time in technique s: " + ", ".join(
+                f"s={s} {x:.3f}" for s, x in enumerate(r.technique_share)))
+        print(f"wrote {args.out}")
+    return 0
+
+
 #: the parameters of the Python API that errors name, and the flags they come from here
 _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
           "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
           "technique": "--technique", "pixels": "--pixels", "classes": "--classes",
-          "paths": "--paths", "extent": "--extent", "size": "--size", "what": "--what"}
+          "paths": "--paths", "extent": "--extent", "size": "--size", "what": "--what",
+          "mutations": "--mutations", "chains": "--chains", "large-step": "--large-step",
+          "bootstrap": "--bootstrap"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -452,6 +504,8 @@ def main(argv: list[str] | None = None) -> int:
             return _bpt(args)
         if args.command == "techniques":
             return _techniques(args)
+        if args.command == "mlt":
+            return _mlt(args)
         if args.command == "bench":
             from .bench import main as bench_main
             _check_out(args.json, "--json", (".json",))

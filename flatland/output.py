@@ -1,6 +1,7 @@
 """What the command line writes: ``.npz`` archives and labelled strip images (``.png``).
 
-``flatland render --out`` writes a :class:`~flatland.integrators.bpt.TechniqueImages`
+``flatland mlt --out`` writes an :class:`~flatland.integrators.mlt.MLTImage`
+(:func:`save_mlt`).  ``flatland render --out`` writes a :class:`~flatland.integrators.bpt.TechniqueImages`
 (:func:`save_result`), ``flatland bpt --out`` a
 :class:`~flatland.integrators.bpt.BPTImages` (:func:`save_bpt`): as arrays, or as a
 figure of strips, one per technique or per length, drawn with
@@ -186,4 +187,33 @@ def save_plane(results, path: str | Path, scene) -> Path:
         return _write_atomically(path, lambda f: np.savez_compressed(f, **data))
     from .figures.plane import view_figure
     image = view_figure(scene, results)
+    return _write_atomically(path, lambda f: image.save(f, format="PNG"))
+
+
+def save_mlt(result, path: str | Path) -> Path:
+    """Write an :class:`~flatland.integrators.mlt.MLTImage` as ``.npz`` (``image``,
+    ``image_stderr``, ``acceptance``, ``technique_share`` [k+2] for the multiplexed
+    form, the chains' images and normalisations) or ``.png`` (a strip with its mean);
+    the PNG holds no timing."""
+    path = Path(path)
+    if path.suffix.lower() == ".npz":
+        data = {"image": result.image, "image_stderr": result.stderr,
+                "acceptance": result.acceptance, "acceptance_large": result.acceptance_large,
+                "acceptance_small": result.acceptance_small, "chain_images": result.chain_images,
+                "normalization": result.normalization, "length": result.length,
+                "mutations": result.mutations, "bootstrap": result.bootstrap,
+                "large_step": result.large_step, "seed": result.seed,
+                "multiplexed": result.multiplexed, "found_path": result.found_path,
+                "lost": result.lost, "warning": result.warning, "seconds": result.seconds}
+        if result.technique_share is not None:
+            data["technique_share"] = result.technique_share
+        return _write_atomically(path, lambda f: np.savez_compressed(f, **data))
+    err = result.chain_images.mean(axis=1).std(ddof=1) / np.sqrt(result.chains)
+    note = (f"mean {result.image.mean():.4g} ± {err:.2g}" if result.found_path
+            else "zero: the bootstrap found no path")
+    form = "multiplexed MLT" if result.multiplexed else "PSSMLT"
+    strips = [Strip(f"{form}, k = {result.length}", result.image if result.found_path else None, note)]
+    sub = (f"{result.chains} chains × {result.mutations} mutations, large steps {result.large_step:g}, "
+           f"seed {result.seed}, acceptance {result.acceptance:.3f}")
+    image = strip_figure(strips, f"{result.scene_name}: Metropolis light transport", subtitle=sub)
     return _write_atomically(path, lambda f: image.save(f, format="PNG"))

@@ -44,3 +44,37 @@ def assert_techniques_match(result, reference, label="", unable=()):
             assert not result.unweighted[i].any(), f"{where}: cannot sample but image is non-zero"
             continue
         assert_image_matches(result.unweighted[i], result.unweighted_stderr[i], reference, where)
+
+
+def assert_chains_match(chain_images, reference, where=""):
+    """Independent Markov chains' images [C, P] against a reference [P] (or a scalar).
+
+    The chains are i.i.d. estimates, but the pixels of one chain are not independent
+    (they share its normalisation b̂), so the image mean is tested on the C chains'
+    own means, and each pixel on its C values; both by Student's t with C − 1 degrees
+    of freedom (the standard error is itself estimated from C chains): the mean's
+    |t| < 4, and every pixel's two-sided p-value, Bonferroni-corrected over the
+    pixels, above P_MIN.  A pixel whose chains all agree must equal the reference to
+    rounding.
+    """
+    from scipy import stats as sstats
+    chain_images = np.asarray(chain_images, dtype=float)
+    C, P = chain_images.shape
+    reference = np.broadcast_to(np.asarray(reference, dtype=float), (P,))
+    assert np.all(np.isfinite(chain_images)), f"{where}: non-finite values"
+    means = chain_images.mean(axis=1)
+    se = means.std(ddof=1) / np.sqrt(C)
+    t_mean = z_score(means.mean(), reference.mean(), se)
+    assert abs(t_mean) < Z_MAX, (f"{where}: mean {means.mean():.6g} vs {reference.mean():.6g}, "
+                                 f"t = {t_mean:.2f} ({C} chains)")
+    image = chain_images.mean(axis=0)
+    stderr = chain_images.std(axis=0, ddof=1) / np.sqrt(C)
+    flat = stderr == 0
+    assert np.allclose(image[flat], reference[flat], rtol=1e-9, atol=1e-12), \
+        f"{where}: zero-spread pixels differ from the reference"
+    if (~flat).any():
+        t = np.abs(image[~flat] - reference[~flat]) / stderr[~flat]
+        p = 2 * sstats.t.sf(t, C - 1) * int((~flat).sum())
+        worst = int(np.argmin(p))
+        assert p[worst] > P_MIN, (f"{where}: pixel t = {t[worst]:.2f}, Bonferroni p = "
+                                  f"{p[worst]:.2g} over {int((~flat).sum())} pixels ({C} chains)")
