@@ -28,13 +28,16 @@ def test_bench_quick_reports_every_section(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     assert "HEADLINE" in r.stdout and "samples per second" in r.stdout and "start-up" in r.stdout
     res = json.loads(out.read_text())
-    for key in ("machine", "raycast", "techniques", "length_scaling", "threads", "plane", "startup"):
+    for key in ("machine", "raycast", "techniques", "length_scaling", "threads", "plane", "mlt", "startup"):
         assert key in res, key
     assert all(row["samples_per_second"] > 0 and math.isfinite(row["samples_per_second"])
                for row in res["techniques"])
     assert all(s > 0 for s in res["length_scaling"]["seconds_per_sample"])
     assert res["threads"]["speedup"] > 0
     assert res["plane"]["all_threads_seconds"] > 0 and res["plane"]["paths"] > 0
+    assert "mutations/s" in r.stdout
+    assert all(res["mlt"][key] > 0 for key in ("bpt_samples_per_second", "pssmlt_mutations_per_second",
+                                                 "multiplexed_mutations_per_second"))
     st = res["startup"]
     for run in ("first_ever", "warm", "warm_512_pixels"):
         assert st[run]["wall_seconds"] > 0 and st[run]["peak_memory_mb"] > 0

@@ -163,3 +163,31 @@ def test_bad_settings_are_refused_before_any_work(kw, where):
     with pytest.raises(SceneError) as e:
         render_mlt(FURNACE, **args)
     assert e.value.where == where and "\n" not in str(e.value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("multiplexed", [False, True])
+def test_pool_caustic_converges_to_the_bpt_reference(multiplexed):
+    """Pool under a small lamp, k = 4: on the caustic pixels (every path L S D S E, which
+    only s = 0 samples) MLT's image matches BPT at 40 000 spp, mean within 4σ of both
+    errors combined, and no caustic pixel off by more than a Bonferroni-corrected t."""
+    from scipy import stats as sstats
+    from flatland.figures.sds import caustic_pixels
+    from flatland.integrators.bpt import render_techniques
+    sc = load_scene("pool").with_camera(pixels=32)
+    caustic = caustic_pixels(sc)["caustic"]
+    assert caustic.sum() >= 4
+    ref = render_techniques(sc, 4, spp=40_000, seed=9)
+    r = render_mlt(sc, 4, mutations=60_000, chains=16, seed=9, multiplexed=multiplexed)
+    assert r.found_path and r.lost == 0
+    C = r.chains
+    m_chain = r.chain_images[:, caustic].mean(axis=1)
+    se_mlt = m_chain.std(ddof=1) / np.sqrt(C)
+    se_bpt = np.sqrt((ref.image_stderr[caustic] ** 2).sum()) / caustic.sum()
+    z = (m_chain.mean() - ref.image[caustic].mean()) / np.hypot(se_mlt, se_bpt)
+    assert abs(z) < 4, (m_chain.mean(), ref.image[caustic].mean(), se_mlt, se_bpt)
+    t = np.abs(r.image - ref.image)[caustic] / np.hypot(r.stderr, ref.image_stderr)[caustic]
+    p = 2 * sstats.t.sf(t.max(), C - 1) * caustic.sum()
+    assert p > 1e-4, (t.max(), p)
+    # the caustic is lit: the comparison is not between two zeros
+    assert ref.image[caustic].mean() > 10 * se_bpt

@@ -13,6 +13,8 @@ Printed, never asserted (speed targets live here, not in tests):
 * the speed-up from one thread to all threads;
 * the plane view: a 512 × 512 fluence picture of the Cornell box from 10⁶ light paths
   (:mod:`.plane`);
+* Metropolis light transport: mutations per second (PSSMLT and its multiplexed form)
+  at k = 4 in the Cornell box, beside BPT's samples per second in the same run;
 * start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
   a warm run of ``flatland render cornell --length 4``, with peak memory, and the
   peak memory of a 512-pixel render.
@@ -26,6 +28,7 @@ The ray-casting benchmark is :mod:`.raycast`; :mod:`.machine` records what both 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -70,6 +73,37 @@ def technique_throughput(names=("cornell", "pool"), lengths=(2, 4, 8, 16), quick
                 rows.append({"scene": name, "length": k, "technique": f"s={s} t={k + 1 - s} alone",
                              "samples_per_second": P * spp / sec})
     return rows
+
+
+def mlt_throughput(name="cornell", length=4, quick=False) -> dict:
+    """Mutations per second of both MLT forms beside BPT samples per second, interleaved
+    (BPT, PSSMLT, multiplexed, twice over; the best of each).  A PSSMLT mutation
+    evaluates every technique of one camera and one light sub-path, as a BPT sample does;
+    a multiplexed one evaluates a single technique.  Each chain's bootstrap (1 000 points,
+    5 % of its 20 000 mutations) is included in the time."""
+    from .. import load_scene
+    from ..integrators.mlt import render_mlt
+    from ..scene import compile_scene
+    scene = load_scene(name)
+    sd = compile_scene(scene)
+    P = scene.camera.pixels
+    chains, mutations, boot = (4, 5_000, 250) if quick else (16, 20_000, 1_000)
+    spp = max(1, (20_000 if quick else 320_000) // P)
+    _time_render(scene, sd, length, length, 1, repeats=1)
+    for mux in (False, True):
+        render_mlt(scene, length, 100, chains=2, bootstrap=10, compiled=sd, multiplexed=mux)
+    best = {"bpt": math.inf, "pssmlt": math.inf, "multiplexed": math.inf}
+    for r in range(1 if quick else 2):
+        best["bpt"] = min(best["bpt"], _time_render(scene, sd, length, length, spp, repeats=1))
+        for key, mux in (("pssmlt", False), ("multiplexed", True)):
+            t0 = time.perf_counter()
+            render_mlt(scene, length, mutations, chains=chains, bootstrap=boot, seed=r,
+                       compiled=sd, multiplexed=mux)
+            best[key] = min(best[key], time.perf_counter() - t0)
+    return {"scene": name, "length": length, "chains": chains, "mutations": mutations,
+            "bootstrap": boot, "bpt_samples_per_second": P * spp / best["bpt"],
+            "pssmlt_mutations_per_second": chains * mutations / best["pssmlt"],
+            "multiplexed_mutations_per_second": chains * mutations / best["multiplexed"]}
 
 
 def length_scaling(name="cornell", lengths=(2, 4, 8, 16, 32), quick=False) -> dict:
@@ -206,6 +240,7 @@ def run(quick: bool = False, progress: bool = True) -> dict:
                                                        lengths=(2, 4, 8, 16) if quick else (2, 4, 8, 16, 32))),
              ("threads", lambda: thread_speedup(quick=quick)),
              ("plane", lambda: plane.run(quick)),
+             ("mlt", lambda: mlt_throughput(quick=quick)),
              ("startup", startup)]
     results = {"machine": machine(), "quick": quick}
     for name, fn in steps:
@@ -249,6 +284,14 @@ def report(r: dict) -> str:
     if "plane" in r:
         from . import plane
         lines += ["", plane.report(r["plane"])]
+    ml = r.get("mlt")
+    if ml:
+        lines += ["", f"Metropolis light transport ({ml['scene']}, k = {ml['length']}, {ml['chains']} "
+                  f"chains × {ml['mutations']:,} mutations, bootstrap {ml['bootstrap']:,} per chain, "
+                  "all threads):",
+                  f"  BPT+MIS (reuse, all s)    {ml['bpt_samples_per_second']:12,.0f} samples/s",
+                  f"  PSSMLT (all s per state)  {ml['pssmlt_mutations_per_second']:12,.0f} mutations/s",
+                  f"  multiplexed (one s)       {ml['multiplexed_mutations_per_second']:12,.0f} mutations/s"]
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
