@@ -84,9 +84,10 @@ def runs(tmp_path_factory):
     return out
 
 
-def test_there_are_seven_lessons_each_with_its_solution():
+def test_there_are_eight_lessons_each_with_its_solution():
     assert NAMES == ["01_path_integral.py", "02_path_and_light_tracing.py", "03_vpl.py",
-                     "04_mis_1d.py", "05_bidirectional.py", "06_sds.py", "07_merging.py"]
+                     "04_mis_1d.py", "05_bidirectional.py", "06_sds.py", "07_merging.py",
+                     "08_metropolis.py"]
     for name in NAMES:
         assert (LESSONS / name).exists(), name
 
@@ -182,7 +183,7 @@ def test_exercises_are_the_ones_of_the_brief():
     assert CHECKED == sorted(["geometry_term", "angle_to_area", "next_event_point_light",
                               "light_tracing_contribution", "vpl_contribution", "balance_heuristic",
                               "power_heuristic", "mis_weight", "can_sample", "merge_estimate",
-                              "merging_pdf", "vcm_weight"])
+                              "merging_pdf", "vcm_weight", "acceptance", "normalization"])
 
 
 @pytest.mark.parametrize("fn", CHECKED)

@@ -2,7 +2,7 @@
 
 The lessons use this package as ``from flatland import lessons as lc``.  One module per
 lesson (:mod:`.path_integral`, :mod:`.path_and_light_tracing`, :mod:`.vpl`,
-:mod:`.mis_1d`, :mod:`.bidirectional`, :mod:`.sds`, :mod:`.merging`, named as the lesson files), the
+:mod:`.mis_1d`, :mod:`.bidirectional`, :mod:`.sds`, :mod:`.merging`, :mod:`.metropolis`, named as the lesson files), the
 machinery they share in :mod:`.diagnosis`, the figures in :mod:`.plots`; everything a
 lesson calls is re-exported here.
 
@@ -54,6 +54,8 @@ from .bidirectional import check_mis_weight, mis_test_paths
 from .diagnosis import ExerciseError
 from .merging import (check_merge_estimate, check_merging_pdf, check_vcm_weight,
                       reference_merge_estimate, reference_merging_pdf, reference_vcm_weight)
+from .metropolis import (check_acceptance, check_normalization, reference_acceptance,
+                         reference_normalization)
 from .mis_1d import (check_balance_heuristic, check_power_heuristic, reference_balance_heuristic,
                      reference_power_heuristic)
 from .path_and_light_tracing import (check_light_tracing_contribution, check_next_event_point_light,
@@ -69,7 +71,8 @@ __all__ = [
     "ExerciseError", "check_geometry_term", "check_angle_to_area", "check_next_event_point_light",
     "check_light_tracing_contribution", "check_vpl_contribution", "check_balance_heuristic",
     "check_power_heuristic", "check_mis_weight", "check_can_sample", "check_merge_estimate",
-    "check_merging_pdf", "check_vcm_weight",
+    "check_merging_pdf", "check_vcm_weight", "check_acceptance", "check_normalization",
+    "reference_acceptance", "reference_normalization",
     "reference_geometry_term", "reference_angle_to_area", "reference_next_event_point_light",
     "reference_light_tracing_contribution", "reference_vpl_contribution",
     "reference_balance_heuristic", "reference_power_heuristic", "reference_can_sample",
