@@ -170,7 +170,13 @@ def test_bad_settings_are_refused_before_any_work(kw, where):
 def test_pool_caustic_converges_to_the_bpt_reference(multiplexed):
     """Pool under a small lamp, k = 4: on the caustic pixels (every path L S D S E, which
     only s = 0 samples) MLT's image matches BPT at 40 000 spp, mean within 4σ of both
-    errors combined, and no caustic pixel off by more than a Bonferroni-corrected t."""
+    errors combined, and no caustic pixel off by more than a Bonferroni-corrected t.
+
+    64 chains, not 16: the caustic has several bright spots, and a chain crosses between
+    them only by an accepted large step (~0.1 % of them in the multiplexed form).  With 16
+    chains × 60 000 mutations, one spot was visited by 1 chain of 16 — an unbiased but
+    very skewed per-pixel estimate whose spread 16 chains do not measure (t = 6.6).
+    With 64 chains every spot is visited by several."""
     from scipy import stats as sstats
     from flatland.figures.sds import caustic_pixels
     from flatland.integrators.bpt import render_techniques
@@ -178,7 +184,7 @@ def test_pool_caustic_converges_to_the_bpt_reference(multiplexed):
     caustic = caustic_pixels(sc)["caustic"]
     assert caustic.sum() >= 4
     ref = render_techniques(sc, 4, spp=40_000, seed=9)
-    r = render_mlt(sc, 4, mutations=60_000, chains=16, seed=9, multiplexed=multiplexed)
+    r = render_mlt(sc, 4, mutations=20_000, chains=64, seed=9, multiplexed=multiplexed)
     assert r.found_path and r.lost == 0
     C = r.chains
     m_chain = r.chain_images[:, caustic].mean(axis=1)
@@ -191,3 +197,12 @@ def test_pool_caustic_converges_to_the_bpt_reference(multiplexed):
     assert p > 1e-4, (t.max(), p)
     # the caustic is lit: the comparison is not between two zeros
     assert ref.image[caustic].mean() > 10 * se_bpt
+
+
+def test_a_subnormal_contribution_does_not_overflow_the_image():
+    """veach_mis, k = 2, chains started from the first path found: one chain starts on a
+    path of subnormal contribution (~1e-310), where 1/C overflows; the deposits form
+    value/C ≤ 1 first, so every image stays finite."""
+    sc = load_scene("veach_mis").with_camera(pixels=64)
+    r = render_mlt(sc, 2, 100, chains=256, bootstrap=300, seed=100, start="first")
+    assert np.isfinite(r.chain_images).all()

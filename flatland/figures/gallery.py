@@ -89,6 +89,9 @@ FIGURES: list[FigureModule] = [
                  "camera's importance: what the light reaches and what the camera can see."),
     FigureModule("speed", "flatland.figures.speed", "write", "Sub-path reuse and speed",
                  "Reusing sub-paths buys speed, not robustness."),
+    FigureModule("mlt", "flatland.figures.mlt", "write", "Metropolis light transport",
+                 "Global path sampling explores a path once it has one; the first path still "
+                 "comes from local path sampling."),
 ]
 
 #: one paragraph per file: the course point the figure makes (for the gallery)

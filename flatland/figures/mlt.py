@@ -2,22 +2,23 @@
 
 The course's last slide: global path sampling (MLT) explores a path once it holds one,
 but "the Markov chain of path mutations needs to be initialized with some path, and
-this path has to be generated somehow – and we're back to local path sampling".  All
+this path has to be generated somehow – and we're back to local path sampling".  Mostly
 in the pool under a small lamp (k = 4: the caustic on the bottom, L S D S E, which
 only s = 0 samples, rarely):
 
 ``mlt_chain.png``        one multiplexed chain: its successive paths over the scene (a
                          run of small steps wiggling a caustic path; the paths after
                          large steps, jumping), the bottom vertex x₂ against the step,
-                         and the technique s the chain is in against the step;
+                         and the technique s of a Cornell-box chain against the step;
 ``mlt_equal_time.png``   MLT (both forms) and BPT at equal time: RMSE over the caustic
                          pixels against seconds, against a long BPT reference, and the
                          strips; and the pool under a point light, where no technique
                          and therefore no bootstrap finds a caustic path: MLT says so;
-``mlt_startup_bias.png`` start-up bias: many short chains started from the first path
-                         the bootstrap met, without the resampling that the bootstrap
-                         weights allow, against chains started properly: the caustic's
-                         relative error against the chain length.
+``mlt_startup_bias.png`` start-up bias (in Veach's scene, k = 2): many short chains
+                         started from the first path the bootstrap met, without the
+                         resampling that the bootstrap weights allow, against chains
+                         started properly: the highlights' share of the image against
+                         the chain length.
 """
 
 from __future__ import annotations
@@ -39,6 +40,32 @@ from .sds import caustic_pixels, with_point_light
 from .strips import Strip, strip_figure
 
 K = 4
+#: one paragraph per file, for the gallery
+CAPTIONS = {
+    "mlt_chain.png":
+        "**A Markov chain of paths.** One multiplexed primary-sample-space MLT chain in the pool "
+        "under a small lamp (k = 4): the paths it visits during its most active stretch of small "
+        "steps wiggle around a caustic path (camera → water → bottom → water → lamp), and the "
+        "paths after accepted large steps jump elsewhere (dashed); the vertex on the bottom "
+        "against the step shows both. The chain stays in s = 0, the only technique that samples "
+        "the caustic; a chain in the Cornell box moves between techniques (its technique "
+        "against the step, below).",
+    "mlt_equal_time.png":
+        "**MLT against BPT at equal time.** RMSE over the pool's caustic pixels against seconds "
+        "for BPT, PSSMLT over every technique and multiplexed MLT, against a long BPT reference, "
+        "with the strips at the largest budget. Below: the pool under a point light seen by a "
+        "pinhole through the water, where no technique samples L S D S E — the bootstrap finds "
+        "no path, and MLT says so instead of rendering black silently (the course: the chain "
+        "\u201cneeds to be initialized with some path\u201d).",
+    "mlt_startup_bias.png":
+        "**Start-up bias.** Veach's scene (k = 2), where narrow highlights on the glossy plates "
+        "carry much of the image: the share of the brightest pixels in the image of many short "
+        "PSSMLT chains, against the chain length. Chains started from a bootstrap point chosen "
+        "in proportion to its contribution (and weighted by the bootstrap mean) are unbiased at "
+        "every length; chains started from the first point that found a path (no bootstrap "
+        "weights) begin in a typical, dim path and miss the highlights until they have run long "
+        "enough to find them.",
+}
 WINDOW = 150   # steps of the chain drawn over the scene
 
 
@@ -113,7 +140,7 @@ def chain_figure(scene, trace, k, seed, cornell_trace) -> Image.Image:
     ax1.set_ylabel("x of vertex x₂")
     ax1.legend(fontsize=8, loc="upper right")
     ax1.set_title("small steps wiggle, large steps jump", fontsize=10)
-    ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
+    ax2 = fig.add_subplot(2, 1, 2)
     csteps = np.arange(len(ctechs))
     ax2.step(csteps, ctechs, where="post", color="#333333", lw=0.6)
     ax2.set_ylim(-0.5, k + 1.5)
@@ -125,7 +152,7 @@ def chain_figure(scene, trace, k, seed, cornell_trace) -> Image.Image:
                   " ".join(f"{x:.2f}" for x in share), fontsize=9)
     fig.tight_layout()
     right = mpl_image(fig)
-    page = Image.new("RGB", (W, 560 + 90), BACKGROUND)
+    page = Image.new("RGB", (W, 560 + 110), BACKGROUND)
     dd = ImageDraw.Draw(page)
     dd.text((16, 10), f"One multiplexed MLT chain in the pool, k = {k} (seed {seed})", font=font(20, True),
             fill=INK)
@@ -135,8 +162,8 @@ def chain_figure(scene, trace, k, seed, cornell_trace) -> Image.Image:
               "the path meets the bottom, step by step (in the pool the chain stays in s = 0, the "
               "one technique that samples the caustic); and the technique of a chain in the Cornell "
               "box, which moves between techniques.", font(14), W - 32)
-    page.paste(left, (0, 90))
-    page.paste(right, (W // 2, 90))
+    page.paste(left, (0, 110))
+    page.paste(right, (W // 2, 110))
     return page
 
 
@@ -238,24 +265,39 @@ def equal_time_figure(et, ns) -> Image.Image:
     return page
 
 
-def startup_bias(scene, quick, seed):
-    """Relative error of the caustic's mean from many short chains, both starts, vs length."""
+#: start-up bias: Veach's scene, where a few narrow highlights carry much of the image
+BIAS_SCENE, BIAS_LENGTH = "veach_mis", 2
+
+
+def startup_bias(quick, seed):
+    """The highlights' share of the image from many short PSSMLT chains, both starts,
+    against the chain length.
+
+    The highlights are the brightest 10 % of the reference's pixels.  Every chain's image
+    sums to its b̂ exactly (each step deposits g/C, Σ_j g_j = C), so the share
+    Σ_highlights I / Σ_j I is free of b̂'s noise and shows where the chains spend their
+    time: a start-up bias moves it."""
+    scene = load_scene(BIAS_SCENE).with_camera(pixels=64)
     sd = compile_scene(scene)
-    caustic = caustic_pixels(scene)["caustic"]
-    ref = render_techniques(scene, K, spp=500 if quick else 8000, seed=seed + 77, compiled=sd)
-    ref_c = ref.image[caustic].mean()
-    lengths = [10, 100, 1000] if quick else [10, 30, 100, 300, 1000, 3000]
-    chains = 32 if quick else 128
-    out = {"lengths": lengths, "chains": chains, "reference_caustic_mean": float(ref_c),
-           "reference_caustic_stderr": float(np.sqrt((ref.image_stderr[caustic] ** 2).sum()) / caustic.sum())}
+    k = BIAS_LENGTH
+    ref = render_techniques(scene, k, spp=500 if quick else 4000, seed=seed + 77, compiled=sd)
+    bright = ref.image >= np.percentile(ref.image, 90)
+    ref_share = ref.image[bright].sum() / ref.image.sum()
+    lengths = [1, 10, 100] if quick else [1, 10, 100, 1000, 10_000]
+    chains = 64 if quick else 256
+    out = {"scene": BIAS_SCENE, "length": k, "lengths": lengths, "chains": chains,
+           "reference_share": float(ref_share)}
     for start in ("resampled", "first"):
         rel, err = [], []
         for M in lengths:
-            r = render_mlt(scene, K, M, chains=chains, bootstrap=2000, seed=seed + M, start=start,
-                           compiled=sd, multiplexed=True)
-            m = r.chain_images[:, caustic].mean(axis=1)
-            rel.append(float(m.mean() / ref_c - 1))
-            err.append(float(m.std(ddof=1) / np.sqrt(chains) / ref_c))
+            r = render_mlt(scene, k, M, chains=chains, bootstrap=300, seed=seed + M, start=start,
+                           compiled=sd)
+            x = r.chain_images[:, bright].sum(axis=1)
+            y = r.chain_images.sum(axis=1)
+            share = x.sum() / y.sum()
+            se = np.std(x - share * y, ddof=1) / np.sqrt(chains) / y.mean()
+            rel.append(float(share / ref_share - 1))
+            err.append(float(se / ref_share))
         out[start] = {"relative_error": rel, "stderr": err}
     return out
 
@@ -264,16 +306,17 @@ def startup_figure(sb) -> Image.Image:
     fig = mpl_figure((760, 470))
     ax = fig.add_subplot(1, 1, 1)
     L = np.array(sb["lengths"], float)
-    for start, col, lab in (("resampled", "#2266c4", "start chosen ∝ contribution, weighted by b̂ (unbiased)"),
-                            ("first", "#e07012", "start = the first path the bootstrap met (start-up bias)")):
+    for start, col, lab, dx in (("resampled", "#2266c4", "start chosen ∝ contribution (unbiased)", 0.95),
+                                ("first", "#e07012", "start = the first path the bootstrap met", 1.05)):
         r = np.array(sb[start]["relative_error"])
         e = np.array(sb[start]["stderr"])
-        ax.errorbar(L, r, yerr=2 * e, fmt="o-", color=col, capsize=3, label=lab)
+        ax.errorbar(L * dx, r, yerr=2 * e, fmt="o-", color=col, capsize=3, label=lab)
     ax.axhline(0, color="#999999", lw=1)
     ax.set_xscale("log")
     ax.set_xlabel("mutations per chain")
-    ax.set_ylabel("relative error of the caustic's mean (±2σ)")
-    ax.set_title(f"pool, k = {K}, multiplexed MLT: the mean of {sb['chains']} chains", fontsize=11)
+    ax.set_ylabel("relative error of the highlights' share (±2σ)")
+    ax.set_title(f"{sb['scene']}, k = {sb['length']}, PSSMLT, {sb['chains']} chains: the brightest "
+                 "10 % of pixels' share of the image", fontsize=10)
     ax.legend(fontsize=9)
     fig.tight_layout()
     return mpl_image(fig)
@@ -300,7 +343,7 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
     p = out / "mlt_equal_time.png"
     equal_time_figure(et, ns).save(p)
     files.append(str(p))
-    sb = startup_bias(scene.with_camera(pixels=32), quick, seed)
+    sb = startup_bias(quick, seed)
     p = out / "mlt_startup_bias.png"
     startup_figure(sb).save(p)
     files.append(str(p))

@@ -303,14 +303,13 @@ def run_chain(sd, k, multiplexed, heuristic, beta, enabled, n_bootstrap, n_mutat
         n_pairs[nxt] = n
         tech[nxt] = s
         a = acceptance(cval[cur], c)
-        # expected values: both states, weighted by their probabilities of being next
-        wc = (1.0 - a) / cval[cur]
+        # expected values: both states, weighted by their probabilities of being next;
+        # value / C ≤ 1 is formed first (1 / C alone overflows for a subnormal C)
         for q in range(n_pairs[cur]):
-            image[pix[cur, q]] += wc * val[cur, q]
+            image[pix[cur, q]] += (val[cur, q] / cval[cur]) * (1.0 - a)
         if a > 0.0:
-            wn = a / c
             for q in range(n):
-                image[pix[nxt, q]] += wn * val[nxt, q]
+                image[pix[nxt, q]] += (val[nxt, q] / c) * a
         accepted = splitmix_uniform(rng) < a
         if large:
             stats[ST_LARGE] += 1
