@@ -206,3 +206,22 @@ def test_a_subnormal_contribution_does_not_overflow_the_image():
     sc = load_scene("veach_mis").with_camera(pixels=64)
     r = render_mlt(sc, 2, 100, chains=256, bootstrap=300, seed=100, start="first")
     assert np.isfinite(r.chain_images).all()
+
+
+def test_the_trace_replays_the_chain():
+    """Chain 0's trace (the figures draw it): accepted proposals have C > 0 and complete
+    paths of k + 1 vertices, the state changes exactly at accepted rows, and the jumps are
+    the accepted large steps."""
+    from flatland.figures.mlt import chain_states
+    k = 3
+    sc = load_scene("cornell").with_camera(pixels=16)
+    r = render_mlt(sc, k, 400, chains=2, bootstrap=500, seed=2, multiplexed=True, trace=400)
+    tr = r.trace
+    assert tr.shape[0] == 400 and (tr[tr[:, 4] > 0, 5] > 0).all()
+    paths, techs, jumps = chain_states(tr, k)
+    first = int(np.flatnonzero(tr[:, 4] > 0)[0])
+    assert all(p is None for p in paths[:first])
+    assert all(p.shape == (k + 1, 2) and np.isfinite(p).all() for p in paths[first:])
+    for m in range(first + 1, 400):
+        assert (paths[m] is paths[m - 1]) == (tr[m, 4] == 0)
+    assert jumps.sum() == ((tr[:, 3] > 0) & (tr[:, 4] > 0)).sum()
