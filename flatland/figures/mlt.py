@@ -53,7 +53,11 @@ CAPTIONS = {
     "mlt_equal_time.png":
         "**MLT against BPT at equal time.** RMSE over the pool's caustic pixels against seconds "
         "for BPT, PSSMLT over every technique and multiplexed MLT, against a long BPT reference, "
-        "with the strips at the largest budget. Below: the pool under a point light seen by a "
+        "with the strips at the largest budget. BPT has the lower RMSE here (as measured when the gallery was made): "
+        "the lamp is small, but s = 0 finds it often enough, while a chain crosses between "
+        "the caustic's bright spots only by an accepted large step (about one in a thousand "
+        "in the multiplexed form), so the chains' images are unbiased but lumpy; the numbers "
+        "are in index.json. Below: the pool under a point light seen by a "
         "pinhole through the water, where no technique samples L S D S E — the bootstrap finds "
         "no path, and MLT says so instead of rendering black silently (the course: the chain "
         "\u201cneeds to be initialized with some path\u201d).",
@@ -234,6 +238,8 @@ def equal_time_figure(et, ns) -> Image.Image:
         ax.loglog(pts[:, 0], pts[:, 1], "o-", color=colors[name], label=name)
     ax.axhline(et["reference_stderr_caustic"], color="#999999", ls=":", lw=1,
                label="the reference's own standard error")
+    from matplotlib.ticker import NullFormatter
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("seconds (all threads)")
     ax.set_ylabel("RMSE over the caustic pixels")
     ax.set_title(f"pool under a small lamp, k = {K}: equal time", fontsize=11)
