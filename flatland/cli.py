@@ -3,10 +3,12 @@
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--classes] [--quiet]
     flatland render SCENE --seconds T | --until 1%   # to a time budget or a target error
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
+    flatland mlt SCENE --length K --mutations N [--chains C] [--large-step P] [--seed S] --out FILE
     flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
     flatland view SCENE --out plane.png|plane.npz [--length K | --max-length K] [--by-length]
                   [--what fluence|importance|both] [--paths N] [--extent X0 X1 Y0 Y1]
                   [--size W H] [--seed S]
+    flatland lessons --out DIR [--solutions]   # the lessons as notebooks
     flatland scenes                      # list the built-in scenes
 
 SCENE is a ``.toml`` file or the name of a built-in scene.  Bad input ends in one
@@ -62,6 +64,25 @@ def _parser() -> argparse.ArgumentParser:
     _mis_arguments(b)
     b.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
 
+    m = sub.add_parser("mlt", help="Metropolis light transport (primary sample space) of one "
+                       "path length, over the bidirectional estimator")
+    m.add_argument("scene", help="a .toml scene file or a built-in scene name")
+    m.add_argument("--length", "-k", type=int, required=True, help="path length k (edges)")
+    m.add_argument("--mutations", "-n", type=int, required=True, help="mutations per chain")
+    m.add_argument("--chains", type=int, default=16,
+                   help="independent chains (≥ 2; their spread is the standard error), default 16")
+    m.add_argument("--large-step", type=float, default=0.3,
+                   help="probability of a large step (all numbers fresh), default 0.3")
+    m.add_argument("--bootstrap", type=int, default=None,
+                   help="bootstrap points per chain, default max(10000, mutations/10)")
+    m.add_argument("--multiplexed", action="store_true",
+                   help="multiplexed MLT: the technique (s, t) is part of the chain's state")
+    m.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    m.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
+    m.add_argument("--out", "-o", required=True, help="output file: .png (strip) or .npz (arrays)")
+    _mis_arguments(m)
+    m.add_argument("--quiet", "-q", action="store_true", help="no summary")
+
     f = sub.add_parser("techniques", help="lecture figures: the table of techniques, every "
                        "technique of one path, high and low MIS weights")
     f.add_argument("scene", help="a .toml scene file or a built-in scene name")
@@ -79,6 +100,8 @@ def _parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks: rays, techniques, scaling, threads, start-up")
     bench.add_argument("--quick", action="store_true", help="small sizes (under 3 minutes)")
     bench.add_argument("--json", default=None, help="also write the figures to this JSON file")
+    bench.add_argument("--inspector", action="store_true",
+                       help="only the inspector's responsiveness (click, refinement, idle; on Agg)")
 
     i = sub.add_parser("inspect", help="live inspector: how a pixel got its value, "
                        "technique by technique (--screenshot FILE: headless .png)")
@@ -123,6 +146,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="cells across and down, default 512 across (the height from the extent)")
     v.add_argument("--seed", type=int, default=0, help="random seed, default 0")
     v.add_argument("--quiet", "-q", action="store_true", help="print nothing")
+    les = sub.add_parser("lessons", help="write the lessons as Jupyter notebooks (.ipynb)")
+    les.add_argument("--out", "-o", default="flatland-lessons",
+                     help="folder to write to, default flatland-lessons/")
+    les.add_argument("--solutions", action="store_true",
+                     help="also the solutions, in OUT/solutions/")
+    les.add_argument("--force", action="store_true",
+                     help="overwrite notebooks that exist (they may hold your answers)")
 
     sub.add_parser("scenes", help="list the built-in scenes")
     return p
@@ -482,13 +512,44 @@ def _view(args) -> int:
     return 0
 
 
+def _mlt(args) -> int:
+    from .integrators.mlt import check_mlt_settings, default_bootstrap, render_mlt
+    from .output import save_mlt
+
+    bootstrap = args.bootstrap if args.bootstrap is not None else default_bootstrap(args.mutations)
+    check_mlt_settings(args.length, args.mutations, args.chains, args.large_step, args.seed, bootstrap)
+    _check_out(args.out)
+    scene = _load(args)
+    with _Compiling(args.quiet):
+        r = render_mlt(scene, args.length, args.mutations, chains=args.chains,
+                       large_step=args.large_step, seed=args.seed, bootstrap=bootstrap,
+                       multiplexed=args.multiplexed, mis=args.mis, beta=args.beta)
+    if r.warning:
+        print(f"flatland: warning: {r.warning}", file=sys.stderr)
+    save_mlt(r, args.out)
+    if not args.quiet:
+        P = len(r.image)
+        err = r.chain_images.mean(axis=1).std(ddof=1) / r.chains ** 0.5
+        form = "multiplexed" if r.multiplexed else "PSSMLT"
+        print(f"{scene.name}: {form}, length {r.length}, {r.chains} chains × {r.mutations} "
+              f"mutations, large steps {r.large_step:g}, seed {r.seed}, {r.seconds:.2f} s")
+        print(f"  mean pixel {r.image.mean():.6g} ± {err:.2g} over {P} pixels; acceptance "
+              f"{r.acceptance:.3f} (large {r.acceptance_large:.3f}, small {r.acceptance_small:.3f})")
+        if r.technique_share is not None:
+            print("  time in technique s: " + ", ".join(
+                f"s={s} {x:.3f}" for s, x in enumerate(r.technique_share)))
+        print(f"wrote {args.out}")
+    return 0
+
+
 #: the parameters of the Python API that errors name, and the flags they come from here
 _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--max-length",
           "spp": "--spp", "seed": "--seed", "mis": "--mis", "beta": "--beta", "pixel": "--pixel",
           "technique": "--technique", "pixels": "--pixels", "classes": "--classes",
           "seconds": "--seconds", "until": "--until", "sampler": "--sampler",
           "replicas": "--replicas", "paths": "--paths", "extent": "--extent", "size": "--size",
-          "what": "--what"}
+          "what": "--what", "mutations": "--mutations", "chains": "--chains",
+          "large-step": "--large-step", "bootstrap": "--bootstrap"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -500,18 +561,28 @@ def main(argv: list[str] | None = None) -> int:
             return _bpt(args)
         if args.command == "techniques":
             return _techniques(args)
+        if args.command == "mlt":
+            return _mlt(args)
         if args.command == "bench":
             from .bench import main as bench_main
             _check_out(args.json, "--json", (".json",))
+            if args.inspector:
+                from .bench.inspector import main as inspector_bench
+                return inspector_bench(args.json)
             return bench_main(args.quick, args.json)
         if args.command == "inspect":
-            from .inspector.view import run as inspect_run
+            from .inspector.app import run as inspect_run
             return inspect_run(args)
         if args.command == "figures":
             from .figures.gallery import run_cli as figures_run
             return figures_run(args)
         if args.command == "view":
             return _view(args)
+        if args.command == "lessons":
+            from .lessons.notebooks import write_notebooks
+            written = write_notebooks(args.out, solutions=args.solutions, force=args.force)
+            print(f"wrote {len(written)} notebooks to {args.out}/ (open them with: jupyter lab {args.out})")
+            return 0
         if args.command == "scenes":
             from . import builtin_names
             print("\n".join(builtin_names()))
