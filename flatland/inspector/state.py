@@ -55,6 +55,8 @@ import numpy as np
 from ..technique import can_sample_scene, techniques_of_length
 from ..errors import SceneError
 from ..integrators.bpt import TechniqueImages, heuristic_code, render_techniques
+from ..kernels.technique import CAN_SAMPLE
+from ..path_class import ClassSums, PathClasses, scene_letters
 from ..scene import Material, PointLight, Scene, Shape, compile_scene
 
 #: at most this many pixel samples (pixels × spp) in one progressive pass
@@ -361,6 +363,7 @@ class _Accumulator:
     samples: np.ndarray | None = None
     seconds: float = 0.0
     first: TechniqueImages | None = None
+    classes: list = field(default_factory=list)   # (spp, PathClasses) of each pass
 
     KEYS = ("unweighted", "weighted", "image")
 
@@ -374,6 +377,8 @@ class _Accumulator:
                 self.sums[key][0] = self.sums[key][0] + n * m
                 self.sums[key][1] = self.sums[key][1] + (n * e) ** 2
         self.samples = r.samples.copy() if self.samples is None else self.samples + r.samples
+        if r.classes is not None:
+            self.classes.append((n, r.classes))
         self.n += n
         self.seconds += r.seconds
         if self.first is None:
@@ -389,7 +394,19 @@ class _Accumulator:
             image=est["image"][0], image_stderr=est["image"][1], can_sample=f.can_sample,
             obstacle=f.obstacle,
             samples=self.samples, mis=f.mis, beta=f.beta, seconds=self.seconds,
-            extra=dict(passes=passes))
+            extra=dict(passes=passes), classes=self._combined_classes())
+
+    def _combined_classes(self):
+        """The passes' path classes as one (made again only when a pass was added)."""
+        if not self.classes:
+            return None
+        if getattr(self, "_classes_of", None) != len(self.classes):
+            self._classes, self._classes_of = PathClasses.combine(self.classes), len(self.classes)
+        return self._classes
+
+
+#: the largest class sums the inspector's passes make (bytes): beyond, no class split
+CLASS_BYTES = 32 << 20
 
 
 class InspectorState:
@@ -600,7 +617,7 @@ class InspectorState:
         n, seed = self._schedule[i], pass_seed(self.seed, i)
         start = time.perf_counter()
         r = render_techniques(self.scene, self.length, n, seed, self.mis, self.beta,
-                              compiled=self.sd)
+                              compiled=self.sd, classes=self.split_by_class)
         seconds = time.perf_counter() - start
         self._acc.add(r)
         self.passes.append(PassRecord(spp=n, seed=seed, seconds=seconds))
@@ -621,6 +638,36 @@ class InspectorState:
         if not self.passes:
             self.step()
         return self._acc.result(self.seed, len(self.passes))
+
+    @property
+    def split_by_class(self) -> bool:
+        """Whether the passes split the images by path class (flatland/path_class.py):
+        when the scene has more than one kind of surface (else every path of a length is
+        of one class) and the class sums are small (b^(k−1) classes of length k), so that
+        a pass stays quick."""
+        letters = scene_letters(self.scene)
+        return len(letters) > 1 and ClassSums.bytes_needed(
+            letters, self.length, self.length, self.n_pixels, 4) <= CLASS_BYTES
+
+    def pixel_classes(self, j: int | None = None, images=None) -> list[tuple[str, float, list[int]]]:
+        """The path classes of pixel j (default: the selected one), largest share of the
+        combined pixel first: [(class, share, the techniques s that cannot sample it)];
+        empty without the class split.  ``images``: the current images, if at hand."""
+        c = (images or self.images()).classes
+        if c is None:
+            return []
+        j = self.pixel if j is None else self._check_pixel(j)
+        share = c.shares(j)
+        able = can_sample_scene(self.scene, self.length)
+        return [(c.names[i], float(share[i]),
+                 [s for s in range(self.length + 2) if able[s] and c.obstacle[s, i] != CAN_SAMPLE])
+                for i in np.argsort(-share) if share[i] > 0]
+
+    def pixel_missing_share(self, s: int, j: int | None = None, images=None) -> float:
+        """The share of pixel j's combined value in classes technique s cannot sample."""
+        c = (images or self.images()).classes
+        j = self.pixel if j is None else self._check_pixel(j)
+        return 0.0 if c is None else c.missing_share(s, j)
 
     # --- paths --------------------------------------------------------------------------
 

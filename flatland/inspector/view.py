@@ -49,6 +49,25 @@ from .layout import compute_layout
 from .state import InspectorState
 
 
+#: a technique that misses path classes of the selected pixel (its row in the pixel table)
+MISSED = "#9a4a22"
+
+
+def _classes_line(classes, limit: int = 56) -> str:
+    """"classes LDSE 58% (not s=2,3) · LDDE 30% · …": the pixel's path classes in
+    Heckbert's compact notation, largest share first, as many as fit in ``limit``."""
+    out = "classes"
+    for n, (name, share, unable) in enumerate(classes):
+        part = f" {name.replace(' ', '')} {100 * share:.0f}%"
+        if unable:
+            part += f" (not s={','.join(map(str, unable))})"
+        part = part if n == 0 else " ·" + part
+        if len(out) + len(part) > limit - 2:
+            return out + " …"
+        out += part
+    return out
+
+
 def _rgb(c):
     return tuple(v / 255 for v in c)
 
@@ -583,6 +602,7 @@ class InspectorView:
                        weight="bold")
         self._set_line(lines, 1, f"combined I = {im.image[j]:.4g} ± {im.image_stderr[j]:.2g}",
                        y=1 - line, color=ACCENT)
+        classes = st.pixel_classes(images=im) if im.classes is not None else []
         self._set_line(lines, 2, f"{'s':>2} {'t':>2} {'f/p_s':>9} {'±':>8} {'w·f/p_s':>9} "
                        f"{'share':>6}", y=1 - 2.2 * line, color=GREY)
         self.estimate_rows = []
@@ -596,11 +616,22 @@ class InspectorView:
             else:
                 row = (f"{s:>2} {k + 1 - s:>2} {im.unweighted[s, j]:9.3e} {im.unweighted_stderr[s, j]:8.1e} "
                        f"{im.weighted[s, j]:9.3e} {shares[s, j]:6.3f}")
-                t = self._set_line(lines, 3 + s, row, y=y, weight=bold)
+                # a technique that misses path classes of this pixel: its row in red
+                missed = st.pixel_missing_share(s, images=im) if classes else 0.0
+                t = self._set_line(lines, 3 + s, row, y=y, weight=bold,
+                                   color=MISSED if missed >= 0.005 else FG)
             self.estimate_rows.append(dict(s=s, text=t, share=float(shares[s, j])))
         total = float(np.sum(shares[:, j])) if im.image[j] != 0 else 0.0
         self._set_line(lines, 3 + S, f"Σ share = {total:.3f}   (share = w·f/p_s ÷ I)",
                        y=1 - (3.4 + S) * line, color=GREY)
+        if len(classes) > 1 or any(unable for _, _, unable in classes):
+            # the pixel's path classes (Heckbert: L D S E), what each technique misses
+            self._set_line(lines, 4 + S, _classes_line(classes), y=1 - (4.5 + S) * line,
+                           color=FG, family="DejaVu Sans", fontsize=0.85 * self.layout.font)
+            self._set_line(lines, 5 + S, "of the pixel; red: a technique that cannot sample "
+                           "some of them", y=1 - (5.35 + S) * line, color=GREY,
+                           family="DejaVu Sans", fontsize=0.85 * self.layout.font)
+            return
         self._set_line(lines, 4 + S, "a share averages the path weights w over all the",
                        y=1 - (4.5 + S) * line, color=GREY, family="DejaVu Sans",
                        fontsize=0.85 * self.layout.font)
