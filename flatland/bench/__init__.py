@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from .machine import loadavg, machine
+from .machine import best_time, loadavg, machine
 
 
 def _time_render(scene, sd, k_min, k_max, spp, techniques=None, independent=False, repeats=3):
@@ -148,14 +148,7 @@ def thread_speedup(name="cornell", k=4, quick=False) -> dict:
     load_before = loadavg()
 
     def best(repeats):
-        wall, cpu = np.inf, np.inf
-        for r in range(repeats):
-            w, c = time.perf_counter(), time.process_time()
-            render_bpt(scene, k, k, spp, seed=r, compiled=sd)
-            w, c = time.perf_counter() - w, time.process_time() - c
-            if w < wall:
-                wall, cpu = w, c
-        return wall, cpu
+        return best_time(lambda r: render_bpt(scene, k, k, spp, seed=r, compiled=sd), repeats)
     try:
         numba.set_num_threads(1)
         one, one_cpu = best(3 if quick else 5)

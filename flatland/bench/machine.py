@@ -25,6 +25,23 @@ def loadavg() -> float | None:
         return None
 
 
+def best_time(run, repeats: int) -> tuple[float, float]:
+    """The fastest of ``repeats`` calls run(r), r = 0 … repeats−1: (wall s, its CPU s).
+
+    The CPU time beside the wall time tells whether the threads were busy: CPU / wall
+    near the thread count means they were, and a slower wall time came from other work
+    on the machine.
+    """
+    wall, cpu = float("inf"), float("inf")
+    for r in range(repeats):
+        w, c = time.perf_counter(), time.process_time()
+        run(r)
+        w, c = time.perf_counter() - w, time.process_time() - c
+        if w < wall:
+            wall, cpu = w, c
+    return wall, cpu
+
+
 def machine() -> dict:
     """What the figures were measured on."""
     import numba

@@ -8,9 +8,7 @@ threads were busy; a speed-up below it then comes from other work on the machine
 
 from __future__ import annotations
 
-import time
-
-from .machine import loadavg
+from .machine import best_time, loadavg
 
 
 def run(quick: bool = False) -> dict:
@@ -28,14 +26,8 @@ def run(quick: bool = False) -> dict:
     load_before = loadavg()
 
     def best(repeats):
-        wall, cpu = float("inf"), float("inf")
-        for r in range(repeats):
-            w, c = time.perf_counter(), time.process_time()
-            render_plane(scene, paths=paths, size=size, seed=r, compiled=sd)
-            w, c = time.perf_counter() - w, time.process_time() - c
-            if w < wall:
-                wall, cpu = w, c
-        return wall, cpu
+        return best_time(lambda r: render_plane(scene, paths=paths, size=size, seed=r,
+                                                compiled=sd), repeats)
     try:
         numba.set_num_threads(1)
         one, one_cpu = best(1 if quick else 2)
