@@ -33,14 +33,18 @@ def write(out, spp: int = 256) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for name, scene, k, size, pixel in SHOTS:
-        ins = screenshot(load_scene(scene), out / name, length=k, spp=spp, pixel=pixel, size=size)
+        # drawn beside the old shot and renamed over it only once it passes, so that a
+        # refused shot leaves the committed one as it was
+        trial = out / f".{name}.trial.png"
+        ins = screenshot(load_scene(scene), trial, length=k, spp=spp, pixel=pixel, size=size)
         try:
             problems = ins.view.text_problems()
             if problems:
-                (out / name).unlink()
+                trial.unlink()
                 raise RuntimeError(f"{name}: " + "; ".join(problems[:5]))
         finally:
             ins.close()
+        trial.replace(out / name)
         written.append(out / name)
     return written
 

@@ -393,12 +393,19 @@ class InspectorView:
             fs = 1.25 * self.layout.font
             ax = self.scene_ax
             (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-            pad = 0.03 * max(x1 - x0, y1 - y0)       # a label stays inside the scene
+            # a label stays inside the scene: its centre keeps a glyph's size (in data
+            # units along each axis) from the edges, whatever the canvas size
+            glyph = 1.1 * fs * self.fig.dpi / 72.0
+            box = ax.bbox
+            pad = 0.03 * max(x1 - x0, y1 - y0)
+            pad_x = max(pad, glyph * (x1 - x0) / max(box.width, 1.0))
+            pad_y = max(pad, glyph * (y1 - y0) / max(box.height, 1.0))
             for i, x in enumerate(sel.positions):
                 away = x - centre
                 away = away / (np.hypot(*away) or 1.0)
                 at = x + offset * away
-                at = (float(np.clip(at[0], x0 + pad, x1 - pad)), float(np.clip(at[1], y0 + pad, y1 - pad)))
+                at = (float(np.clip(at[0], x0 + pad_x, x1 - pad_x)),
+                      float(np.clip(at[1], y0 + pad_y, y1 - pad_y)))
                 t = self._labels[i]
                 t.set(text=vertex_name(i), position=at, visible=True, fontsize=fs,
                       color=WARM if i < sel.s else COOL)
@@ -635,7 +642,7 @@ class InspectorView:
         self._set_line(lines, 4 + S, "a share averages the path weights w over all the",
                        y=1 - (4.5 + S) * line, color=GREY, family="DejaVu Sans",
                        fontsize=0.85 * self.layout.font)
-        self._set_line(lines, 5 + S, "paths of the pixel; the table right is one path's",
+        self._set_line(lines, 5 + S, "paths of the pixel; right: one path's own weights",
                        y=1 - (5.35 + S) * line, color=GREY, family="DejaVu Sans",
                        fontsize=0.85 * self.layout.font)
 
