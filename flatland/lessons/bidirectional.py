@@ -14,7 +14,7 @@ import numpy as np
 
 from ..technique import techniques_of_length
 from .diagnosis import (ExerciseError, as_number, call_exercise, first_index, first_seen, fmt,
-                        fmt_args, say)
+                        fmt_args, refuse_imprecise_weights, say)
 
 
 #: (scene, length) pairs the MIS weight is checked on: diffuse, glossy, specular
@@ -301,19 +301,9 @@ def check_mis_weight(mis_weight) -> None:
             f"k+1 such factors) over- or underflow a float (inf/inf, 0/0), but their ratios to p_s "
             f"do not change.  Work with the ratios p_{{s'}}/p_s, built one vertex at a time, never "
             f"with the products.\n{first_seen(wheres[i], got[i], want[i])}")
-    with np.errstate(all="ignore"):
-        close = np.isclose(got[plain], want[plain], rtol=1e-4, atol=1e-7)
-    if close.all():
-        i = first_index(bad & plain)
-        raise ExerciseError(f"{head}: right to about 1e-7 only (single precision): a float32 array or "
-                            f"np.float32 somewhere; compute in float64.\n"
-                            f"{first_seen(wheres[i], got[i], want[i])}")
-    nonfinite = ~np.isfinite(got) & plain
-    if nonfinite.any():
-        i = first_index(nonfinite)
-        raise ExerciseError(f"{head}: returned {got[i]} (not a number)\n  on the input {wheres[i]};"
-                            f" the right weight is {fmt(want[i])}.  Every density of the technique s "
-                            "that sampled the path is > 0, so a ratio to p_s never divides by zero.")
+    refuse_imprecise_weights(head, got, want, wheres, plain, bad,
+                             "  Every density of the technique s that sampled the path is > 0, so "
+                             "a ratio to p_s never divides by zero.")
     for case, beta, g, ref in per_path:
         if not math.isclose(g.sum(), 1.0, rel_tol=1e-9):
             raise ExerciseError(

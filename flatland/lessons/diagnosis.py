@@ -155,6 +155,24 @@ def first_seen(where: str, got: float, want: float) -> str:
     return f"  First seen at {where}: yours {fmt(got)}, right {fmt(want)}."
 
 
+def refuse_imprecise_weights(head, got, want, wheres, plain, bad, why_finite: str = "") -> None:
+    """The last two diagnoses of an array of MIS weights (got against want, over the inputs
+    ``wheres``) on the plainly scaled inputs ``plain``: right only to single precision (a
+    float32 somewhere), or not a number (``why_finite`` says why a right answer never is)."""
+    with np.errstate(all="ignore"):
+        close = np.isclose(got[plain], want[plain], rtol=1e-4, atol=1e-7)
+    if close.all():
+        i = first_index(bad & plain)
+        raise ExerciseError(f"{head}: right to about 1e-7 only (single precision): a float32 array or "
+                            f"np.float32 somewhere; compute in float64.\n"
+                            f"{first_seen(wheres[i], got[i], want[i])}")
+    nonfinite = ~np.isfinite(got) & plain
+    if nonfinite.any():
+        i = first_index(nonfinite)
+        raise ExerciseError(f"{head}: returned {got[i]} (not a number)\n  on the input {wheres[i]}; the "
+                            f"right weight is {fmt(want[i])}.{why_finite}")
+
+
 def diagnose_scalar(head, got, want, wheres, factors, labels, known, signs=None, zeros=None,
                     candidates=()):
     """Raise an ExerciseError that explains got ≠ want (arrays over the same inputs).

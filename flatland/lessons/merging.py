@@ -21,7 +21,8 @@ import numpy as np
 
 from .bidirectional import mis_test_paths
 from .diagnosis import (ExerciseError, as_number, call_exercise, diagnose_scalar, first_index,
-                        first_seen, fmt, fmt_args, mistake_key, say, seeded_rng)
+                        first_seen, fmt, fmt_args, mistake_key, refuse_imprecise_weights, say,
+                        seeded_rng)
 
 # ------------------------------------------------------------------ 7.1 merge_estimate
 
@@ -606,16 +607,7 @@ def check_vcm_weight(vcm_weight) -> None:
             "densities themselves (products of k+1 densities) over- or underflow a float.  Work with "
             "ratios to one technique's density, built one vertex at a time (lesson 5), or with "
             f"logarithms.\n{first_seen(wheres[i], got[i], want[i])}")
-    if np.allclose(got[plain], want[plain], rtol=1e-4, atol=1e-7):
-        i = first_index(bad & plain)
-        raise ExerciseError(f"{head}: right to about 1e-7 only (single precision): a float32 array or "
-                            f"np.float32 somewhere; compute in float64.\n"
-                            f"{first_seen(wheres[i], got[i], want[i])}")
-    nonfinite = ~np.isfinite(got) & plain
-    if nonfinite.any():
-        i = first_index(nonfinite)
-        raise ExerciseError(f"{head}: returned {got[i]} (not a number)\n  on the input {wheres[i]}; the "
-                            f"right weight is {fmt(want[i])}.")
+    refuse_imprecise_weights(head, got, want, wheres, plain, bad)
     for base, techs, g in per_path:
         if not math.isclose(g.sum(), 1.0, rel_tol=1e-9):
             path = base["path"]
