@@ -2,6 +2,7 @@
 
     flatland render SCENE --length K --spp N --seed S --out FILE [--mis H] [--classes] [--quiet]
     flatland render SCENE --seconds T | --until 1%   # to a time budget or a target error
+    flatland render SCENE --length K --spp N --merge R [--merge-only] [--alpha A]   # VCM, BPM
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
     flatland mlt SCENE --length K --mutations N [--chains C] [--large-step P] [--seed S] --out FILE
     flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
@@ -45,6 +46,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--classes", action="store_true",
                    help="split every image by path class (L D S E, …) and say which classes "
                         "each technique cannot sample, and why")
+    r.add_argument("--merge", type=float, default=None, metavar="R",
+                   help="vertex connection and merging (VCM): merge light and camera vertices "
+                        "within radius R (scene units) beside the connections")
+    r.add_argument("--merge-only", action="store_true",
+                   help="with --merge: bidirectional photon mapping (BPM), the merges and s = 0 only")
+    r.add_argument("--alpha", type=float, default=None, metavar="A",
+                   help="with --merge: shrink the radius every iteration, r_{n+1} = r_n (n+A)/(n+1), "
+                        "0 < A ≤ 1 (default: a fixed radius)")
     r.add_argument("--quiet", "-q", action="store_true", help="no progress bar, no summary")
 
     b = sub.add_parser("bpt", help="bidirectional path tracing of every length up to a maximum")
@@ -401,24 +410,53 @@ def _techniques(args) -> int:
     return 0
 
 
+def _check_merge_flags(args):
+    """--merge-only and --alpha need --merge; refused in one line before any work."""
+    if args.merge is None:
+        for flag, given in (("--merge-only", args.merge_only), ("--alpha", args.alpha is not None)):
+            if given:
+                raise SceneError(flag, "it needs --merge R (the merging radius, scene units)")
+    else:
+        refused = (("--classes", args.classes), ("--seconds", args.seconds is not None),
+                   ("--until", args.until is not None),
+                   ("--sampler", args.sampler != "independent"), ("--replicas", args.replicas is not None))
+        for flag, given in refused:
+            if given:
+                raise SceneError(flag, f"a merging render takes a fixed --spp: drop {flag} "
+                                       "or --merge")
+
+
 def _render(args) -> int:
     from .output import save_result
     from .integrators.bpt import render_techniques
     from .technique import Technique
 
     _check_out(args.out)
+    _check_merge_flags(args)
     budget = _budget(args)
     scene = _load(args)
     with _Compiling(args.quiet):
-        result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
-                                   mis=args.mis, beta=args.beta, progress=not args.quiet,
-                                   interruptible=True, classes=args.classes,
-                                   sampler=args.sampler, replicas=args.replicas, **budget)
+        if args.merge is not None:
+            from .integrators.vcm import render_vcm
+            result = render_vcm(scene, length=args.length, spp=args.spp, seed=args.seed,
+                                radius=args.merge, merge_only=args.merge_only,
+                                alpha=1.0 if args.alpha is None else args.alpha, mis=args.mis,
+                                beta=args.beta, progress=not args.quiet, interruptible=True)
+        else:
+            result = render_techniques(scene, length=args.length, spp=args.spp, seed=args.seed,
+                                       mis=args.mis, beta=args.beta, progress=not args.quiet,
+                                       interruptible=True, classes=args.classes,
+                                       sampler=args.sampler, replicas=args.replicas, **budget)
     if args.out:
         save_result(result, args.out)
     if not args.quiet:
+        merging = getattr(result, "merge_unweighted", None) is not None
+        how = ""
+        if merging:
+            how = (f", {result.estimator.upper()} radius {result.radius:g}"
+                   + (f" → {result.radius_final:.3g} (α = {result.alpha:g})" if result.alpha < 1 else ""))
         print(f"{scene.name}: length {result.length}, "
-              f"{_stopped(result.spp, result.extra.get('stopped_by', 'spp'), args)}, seed {result.seed}, "
+              f"{_stopped(result.spp, result.extra.get('stopped_by', 'spp'), args)}, seed {result.seed}{how}, "
               f"{result.seconds:.2f} s")
         P = result.unweighted.shape[1]
         print(f"  {'':26} {'unweighted':>22} {'weighted (' + result.mis + ')':>22}")
@@ -432,9 +470,19 @@ def _render(args) -> int:
             missed = result.classes.summary(int(s)) if result.classes and result.can_sample[i] else None
             if missed:
                 print(f"  {'':26} {missed}")
+        if merging:
+            for q, i in enumerate(result.merge_vertex):
+                u, w = result.merge_unweighted[q], result.merge_weighted[q]
+                eu = (result.merge_unweighted_stderr[q] ** 2).sum() ** 0.5 / P
+                ew = (result.merge_weighted_stderr[q] ** 2).sum() ** 0.5 / P
+                why = result.merge_why_not[q]
+                tag = "" if why is None else f"   cannot sample: {why}"
+                label = Technique.merge(result.length, int(i)).label
+                print(f"  {label:26} {u.mean():12.6g} ± {eu:<8.2g} {w.mean():12.6g} ± {ew:<8.2g}{tag}")
         err = (result.image_stderr ** 2).sum() ** 0.5 / P
         print(f"  {'combined':26} {result.image.mean():12.6g} ± {err:.2g}")
-        _print_classes(result, scene)
+        if not merging:
+            _print_classes(result, scene)
         if result.mis == "none":
             print("  (--mis none: every weight is 1, so the 'combined' sum counts each path once per "
                   "technique that can sample it; it is not an estimate of the image)")
@@ -549,7 +597,8 @@ _FLAGS = {"length": "--length", "min_length": "--min-length", "max_length": "--m
           "seconds": "--seconds", "until": "--until", "sampler": "--sampler",
           "replicas": "--replicas", "paths": "--paths", "extent": "--extent", "size": "--size",
           "what": "--what", "mutations": "--mutations", "chains": "--chains",
-          "large-step": "--large-step", "bootstrap": "--bootstrap"}
+          "large-step": "--large-step", "bootstrap": "--bootstrap", "radius": "--merge",
+          "alpha": "--alpha", "merge_only": "--merge-only"}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -38,11 +38,14 @@ def _missed_note(result, s: int) -> str:
         return ""
     named = ", ".join(r[0] for r in rows[:2]) + (" …" if len(rows) > 2 else "")
     return f"; cannot sample {named} ({percent(sum(r[2] for r in rows))} of the image)"
+def _has_merges(result) -> bool:
+    return getattr(result, "merge_unweighted", None) is not None
 
 
 def technique_strips(result, which: str = "unweighted") -> list[Strip]:
     """One strip per technique of a :class:`~flatland.integrators.bpt.TechniqueImages`
-    (with path classes, the note names the classes a technique cannot sample)."""
+    (with path classes, the note names the classes a technique cannot sample; for a VCM
+    render, one strip per merging technique after them)."""
     out = []
     for i, s in enumerate(result.s):
         values = getattr(result, which)[i] if result.can_sample[i] else None
@@ -50,6 +53,12 @@ def technique_strips(result, which: str = "unweighted") -> list[Strip]:
         note = result.why_not[i] if values is None else \
             _mean_note(values, err) + _missed_note(result, int(s))
         out.append(Strip(Technique(result.length, int(s)).label, values, note))
+    if _has_merges(result):
+        for q, i in enumerate(result.merge_vertex):
+            values = getattr(result, "merge_" + which)[q] if result.merge_can_sample[q] else None
+            err = getattr(result, "merge_" + which + "_stderr")[q]
+            note = result.merge_why_not[q] if values is None else _mean_note(values, err)
+            out.append(Strip(Technique.merge(result.length, int(i)).label, values, note))
     return out
 
 
@@ -73,14 +82,25 @@ def class_strips(result, limit: int = 10) -> list[Strip]:
 def weight_strips(result) -> list[Strip]:
     """Per-pixel MIS weight (weighted / unweighted) of each technique, in [0, 1]."""
     w = result.weights
-    return [Strip(Technique(result.length, int(s)).label, w[i] if result.can_sample[i] else None,
-                  result.why_not[i] if not result.can_sample[i] else f"share {result.shares[i].mean():.2f}")
-            for i, s in enumerate(result.s)]
+    out = [Strip(Technique(result.length, int(s)).label, w[i] if result.can_sample[i] else None,
+                 result.why_not[i] if not result.can_sample[i] else f"share {result.shares[i].mean():.2f}")
+           for i, s in enumerate(result.s)]
+    if _has_merges(result):
+        mw, ms = result.merge_weights, result.merge_shares
+        out += [Strip(Technique.merge(result.length, int(i)).label,
+                      mw[q] if result.merge_can_sample[q] else None,
+                      result.merge_why_not[q] if not result.merge_can_sample[q]
+                      else f"share {ms[q].mean():.2f}")
+                for q, i in enumerate(result.merge_vertex)]
+    return out
 
 
 def technique_figure(result) -> Image.Image:
     """Unweighted contributions, MIS weights, weighted contributions and the combined image."""
     sub = f"{result.spp} spp, seed {result.seed}, {result.mis} heuristic"
+    if _has_merges(result):
+        sub += (f", {result.estimator.upper()} radius {result.radius:g}"
+                + (f" → {result.radius_final:.3g} (α = {result.alpha:g})" if result.alpha < 1 else ""))
     white = auto_white([result.unweighted[i] for i in range(len(result.s)) if result.can_sample[i]]
                        + [result.image])
     panels = [

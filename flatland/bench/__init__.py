@@ -17,6 +17,10 @@ Printed, never asserted (speed targets live here, not in tests):
   (:mod:`.plane`);
 * Metropolis light transport: mutations per second (PSSMLT and its multiplexed form)
   at k = 4 in the Cornell box, beside BPT's samples per second in the same run;
+* vertex merging: a VCM sample against a BPT sample at k = 4 in the Cornell box, the
+  two timed alternately in one run (target: VCM ≤ 2× BPT), and the cost of the merging
+  structure as the light vertices of an iteration grow (N_L = P light sub-paths per
+  iteration, so the pixel count sets them);
 * start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
   a warm run of ``flatland render cornell --length 4``, with peak memory, and the
   peak memory of a 512-pixel render.
@@ -106,6 +110,38 @@ def mlt_throughput(name="cornell", length=4, quick=False) -> dict:
             "bootstrap": boot, "bpt_samples_per_second": P * spp / best["bpt"],
             "pssmlt_mutations_per_second": chains * mutations / best["pssmlt"],
             "multiplexed_mutations_per_second": chains * mutations / best["multiplexed"]}
+
+
+def vcm_cost(name="cornell", k=4, radius=0.01, quick=False) -> dict:
+    """Seconds per sample of VCM (radius ``radius``) and of BPT, length k, timed alternately
+    (best of each); then both at growing pixel counts P, whose N_L = P light sub-paths of
+    an iteration, ≈ P·k light vertices, fill the hash grid that every camera vertex queries."""
+    from .. import load_scene
+    from ..integrators.bpt import render_bpt
+    from ..integrators.vcm import render_vcm_lengths
+    from ..scene import compile_scene
+
+    def pair(scene, spp, repeats):
+        sd = compile_scene(scene)
+        P = scene.camera.pixels
+        bpt = lambda r: render_bpt(scene, k, k, spp, seed=r, compiled=sd)
+        vcm = lambda r: render_vcm_lengths(scene, k, k, spp, seed=r, radius=radius, compiled=sd)
+        bpt(0), vcm(0)   # compile, warm caches
+        b, v = np.inf, np.inf
+        for r in range(repeats):   # interleaved: the machine's load falls on both alike
+            b = min(b, best_time(bpt, 1)[0])
+            v = min(v, best_time(vcm, 1)[0])
+        return {"pixels": P, "light_vertices_per_iteration": P * k,
+                "bpt_us_per_sample": b / (P * spp) * 1e6, "vcm_us_per_sample": v / (P * spp) * 1e6,
+                "ratio": v / b}
+    scene = load_scene(name)
+    load_before = loadavg()
+    main = pair(scene, max(1, (20_000 if quick else 200_000) // scene.camera.pixels), 2 if quick else 5)
+    growth = [pair(scene.with_camera(pixels=P), max(1, (20_000 if quick else 100_000) // P),
+                   1 if quick else 3)
+              for P in ((128, 1024) if quick else (128, 1024, 8192))]
+    return {"scene": name, "length": k, "radius": radius, **main, "growth": growth,
+            "loadavg": [load_before, loadavg()]}
 
 
 def length_scaling(name="cornell", lengths=(2, 4, 8, 16, 32), quick=False) -> dict:
@@ -238,6 +274,7 @@ def run(quick: bool = False, progress: bool = True) -> dict:
              ("sampler", lambda: sampler.run(quick)),
              ("plane", lambda: plane.run(quick)),
              ("mlt", lambda: mlt_throughput(quick=quick)),
+             ("vcm", lambda: vcm_cost(quick=quick)),
              ("startup", startup)]
     results = {"machine": machine(), "quick": quick}
     for name, fn in steps:
@@ -295,6 +332,16 @@ def report(r: dict) -> str:
                   f"  BPT+MIS (reuse, all s)    {ml['bpt_samples_per_second']:12,.0f} samples/s",
                   f"  PSSMLT (all s per state)  {ml['pssmlt_mutations_per_second']:12,.0f} mutations/s",
                   f"  multiplexed (one s)       {ml['multiplexed_mutations_per_second']:12,.0f} mutations/s"]
+    if "vcm" in r:
+        v = r["vcm"]
+        lines += ["", f"vertex merging ({v['scene']}, k = {v['length']}, radius {v['radius']:g}, "
+                  f"timed alternately with BPT): VCM {v['vcm_us_per_sample']:.2f} µs per sample, "
+                  f"BPT {v['bpt_us_per_sample']:.2f} µs, ratio {v['ratio']:.2f} (target ≤ 2); "
+                  f"load average {v['loadavg'][0]} before, {v['loadavg'][1]} after",
+                  "  as the light vertices of an iteration grow (N_L = P light sub-paths):"]
+        lines += [f"    P = {g['pixels']:5d} ({g['light_vertices_per_iteration']:6d} light vertices): "
+                  f"VCM {g['vcm_us_per_sample']:.2f} µs, BPT {g['bpt_us_per_sample']:.2f} µs per sample, "
+                  f"ratio {g['ratio']:.2f}" for g in v["growth"]]
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
               f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "

@@ -13,7 +13,7 @@ import numpy as np
 from .bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .camera import camera_sample_ray
 from .lights import sample_light_direction, sample_light_point
-from .mis import all_weights, mis_buffers, mis_weight
+from .mis import all_vcm_weights, all_weights, mis_buffers, mis_weight, vcm_buffers, vcm_weight
 from .rng import seed_stream
 from .subpath import (F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y, camera_subpath, light_subpath,
                       subpath_buffers)
@@ -145,3 +145,63 @@ def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
                     seg[i, s, q] = Ci[k - q, I_SEG]
             light[i, s] = Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
     return pos, seg, value, weight, light, splat_pixel, weights_all
+
+
+@numba.njit(cache=True)
+def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, enabled):
+    """As :func:`sample_technique_paths`, with the VCM weights (kernels/mis.py,
+    ``vcm_weight``) over the connections ``enabled`` [k+2] and, if ``merging``, the
+    merges at x_1 … x_{k−1} with radius ``radius`` and N_L = P.
+
+    For every connection s that built a path: its own weight ``w_conn[i, s]``; the
+    weight of merging at x_s on that same path (a merge's path is connection s's,
+    docs/vertex_merging.md) ``w_merge[i, s]`` (0 unless 1 ≤ s ≤ k−1); and every weight
+    of the path, connections ``all_conn[i, s]`` [k+2] and merges ``all_merge[i, s]``
+    [k] (index i').  Returns (pos, seg, value, light, w_conn, w_merge, all_conn, all_merge).
+    """
+    S = k + 2
+    maxv = k + 1
+    pos = np.zeros((n, S, k + 1, 2))
+    seg = np.full((n, S, k + 1), -1, dtype=np.int64)
+    value = np.zeros((n, S))
+    light = np.full((n, S), -1, dtype=np.int64)
+    w_conn = np.zeros((n, S))
+    w_merge = np.zeros((n, S))
+    all_conn = np.zeros((n, S, S))
+    all_merge = np.zeros((n, S, k))
+    Lf, Li, Cf, Ci, lf, li, no_lf, no_li = subpath_buffers(maxv)
+    pf, pr, dl, logp, valid, ell, logm, mvalid = vcm_buffers(S)
+    state = np.zeros(1, dtype=np.uint64)
+    for i in range(n):
+        seed_stream(state, seed, pixel, i)
+        nC = camera_subpath(sd, pixel, state, maxv, Cf, Ci, no_lf, no_li)
+        nL = light_subpath(sd, state, maxv, Lf, Li, lf, li)
+        for s in range(S):
+            v, pix = technique_contribution(sd, k, s, Lf, Li, nL, Cf, Ci, nC, lf, li, pixel)
+            if v == 0.0:
+                continue
+            value[i, s] = v
+            w_conn[i, s] = vcm_weight(sd, heuristic, beta, k, s, False, Lf, Li, Cf, Ci, lf, enabled,
+                                      merging, radius, sd.cam_pixels, pf, pr, dl, logp, valid, ell,
+                                      logm, mvalid)
+            if 1 <= s <= k - 1:
+                w_merge[i, s] = vcm_weight(sd, heuristic, beta, k, s, True, Lf, Li, Cf, Ci, lf,
+                                           enabled, merging, radius, sd.cam_pixels, pf, pr, dl, logp,
+                                           valid, ell, logm, mvalid)
+            all_vcm_weights(sd, heuristic, beta, k, s, False, Lf, Li, Cf, Ci, lf, enabled, merging,
+                            radius, sd.cam_pixels, all_conn[i, s], all_merge[i, s])
+            t = k + 1 - s
+            for q in range(k + 1):
+                if t == 0 and q == k:
+                    pos[i, s, q, 0] = lf[k, L_X]
+                    pos[i, s, q, 1] = lf[k, L_Y]
+                elif q < s:
+                    pos[i, s, q, 0] = Lf[q, F_PX]
+                    pos[i, s, q, 1] = Lf[q, F_PY]
+                    seg[i, s, q] = Li[q, I_SEG]
+                else:
+                    pos[i, s, q, 0] = Cf[k - q, F_PX]
+                    pos[i, s, q, 1] = Cf[k - q, F_PY]
+                    seg[i, s, q] = Ci[k - q, I_SEG]
+            light[i, s] = Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
+    return pos, seg, value, light, w_conn, w_merge, all_conn, all_merge

@@ -53,10 +53,12 @@ from .camera import camera_pdf_angle, camera_pdf_area
 from .lights import light_pdf_angle, light_pdf_area
 from .scenedata import POINT_LIGHT, THIN_LENS
 from .measure import angle_to_area
+from .merging import merge_length
 from .subpath import (F_NX, F_NY, F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, F_WX, F_WY,
-                      I_DELTA, I_KIND, I_LIGHT, I_MAT, L_PDF_AREA, L_X, L_Y, LIGHT_VERTEX,
+                      I_DELTA, I_KIND, I_LIGHT, I_MAT, I_SEG, L_PDF_AREA, L_X, L_Y, LIGHT_VERTEX,
                       SURFACE_VERTEX, arrival_cos)
-from .technique import CAN_SAMPLE, path_obstacle, sample_count, splats
+from .technique import (CAN_SAMPLE, merge_obstacle, merge_sample_count, path_obstacle, sample_count,
+                        splats)
 
 BALANCE = 0
 POWER = 1
@@ -324,3 +326,165 @@ def all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, out):
         for q in range(S):
             shifted[q] = logp[q] - logp[sp]
         out[sp] = weight_from_log_pdfs(shifted, valid, k, sp, heuristic, beta, sd.cam_pixels)
+
+
+# ---- vertex connection and merging (docs/vertex_merging.md) ----
+#
+# Merging at x_i samples the path with pdf p_{M,i} = ℓ_r(x_i) p→(x_i) p_{s=i} and spends
+# N_L samples per pixel sample, so beside the connections' n_s p_s the heuristics see
+#
+#     n_M p_{M,i} / p_s = N_L ℓ_r(x_i) p→(x_i) · p_{s=i} / p_s,
+#
+# the second factor being exp(logp[i]) of technique_log_pdfs.  A merge's own path is the
+# one connection s = i would build (y_0 … y_{i−1}, then the camera sub-path z_{k−i} … z_0,
+# x_i = z_{k−i}), so gather_path_pdfs(s = i) gives its p→, p← as for any connection.
+
+#: the maximum heuristic of vcm_weight counts techniques within this (in log n p, a
+#: relative 1e-12) of the largest as tied
+TIE = 1e-12
+
+
+@numba.njit(cache=True)
+def vcm_buffers(S):
+    """Scratch arrays (pf, pr, delta, logp, valid, ell, logm, mvalid) for vcm_weight."""
+    return (np.zeros(S), np.zeros(S), np.zeros(S, dtype=np.int64), np.zeros(S),
+            np.zeros(S, dtype=np.bool_), np.zeros(S), np.zeros(S), np.zeros(S, dtype=np.bool_))
+
+
+@numba.njit(cache=True)
+def path_merge_lengths(sd, k, s, Lf, Li, Cf, Ci, r, ell):
+    """ℓ_r(x_i) for the interior vertices x_1 … x_{k−1} of technique s's path (m).
+
+    x_i = y_i for i < s, z_{k−i} otherwise (merging.merge_length clips the box to the
+    vertex's segment)."""
+    for i in range(1, k):
+        if i < s:
+            ell[i] = merge_length(sd, Li[i, I_SEG], Lf[i, F_PX], Lf[i, F_PY], r)
+        else:
+            z = k - i
+            ell[i] = merge_length(sd, Ci[z, I_SEG], Cf[z, F_PX], Cf[z, F_PY], r)
+
+
+@numba.njit(cache=True)
+def vcm_weight(sd, heuristic, beta, k, s, is_merge, Lf, Li, Cf, Ci, lf, enabled, merging, r,
+               n_light, pf, pr, delta, logp, valid, ell, logm, mvalid):
+    """MIS weight over the connections s' = 0 … k+1 and the merges at x_1 … x_{k−1}.
+
+    ``is_merge``: the weight of merging at x_s (its path: connection s's, see above);
+    otherwise of connection s.  ``enabled[s']``: the connections in use; ``merging``:
+    whether the merges are; ``r`` the radius, ``n_light`` = N_L.  Always by logarithms
+    (no product can overflow).  Sample counts: n_s of technique.sample_count for the
+    connections, technique.merge_sample_count(N_L) for the merges.
+    """
+    if heuristic == NONE:
+        return 1.0
+    x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid)
+    path_merge_lengths(sd, k, s, Lf, Li, Cf, Ci, r, ell)
+    n_pixels = sd.cam_pixels
+    log_nm = math.log(merge_sample_count(n_light))
+    for i in range(1, k):
+        # log(n_M p_{M,i} / p_s)
+        logm[i] = logp[i] + log_nm + _log(ell[i] * pf[i])
+        mvalid[i] = merging and merge_obstacle(delta, k, i) == CAN_SAMPLE and logm[i] > -math.inf
+    log_np = math.log(n_pixels)
+    if is_merge:
+        if not mvalid[s]:
+            return 0.0
+        own = logm[s]
+    else:
+        if not valid[s]:
+            return 0.0
+        own = log_np if splats(k, s) else 0.0
+    if heuristic == UNIFORM:
+        n = 0
+        for sp in range(k + 2):
+            if valid[sp]:
+                n += 1
+        for i in range(1, k):
+            if mvalid[i]:
+                n += 1
+        return 1.0 / n
+    if heuristic == MAXIMUM:
+        best = -math.inf
+        for sp in range(k + 2):
+            if valid[sp]:
+                best = max(best, logp[sp] + (log_np if splats(k, sp) else 0.0))
+        for i in range(1, k):
+            if mvalid[i]:
+                best = max(best, logm[i])
+        # a tie: within TIE of the largest (symmetric paths tie exactly, and the logs
+        # of equal products may differ in the last bit)
+        if own < best - TIE:
+            return 0.0
+        ties = 0
+        for sp in range(k + 2):
+            if valid[sp] and logp[sp] + (log_np if splats(k, sp) else 0.0) >= best - TIE:
+                ties += 1
+        for i in range(1, k):
+            if mvalid[i] and logm[i] >= best - TIE:
+                ties += 1
+        return 1.0 / ties
+    b = 1.0 if heuristic == BALANCE else beta
+    total = 0.0
+    for sp in range(k + 2):
+        if valid[sp]:
+            total += math.exp(min(b * (logp[sp] + (log_np if splats(k, sp) else 0.0) - own), 700.0))
+    for i in range(1, k):
+        if mvalid[i]:
+            total += math.exp(min(b * (logm[i] - own), 700.0))
+    return 1.0 / total
+
+
+@numba.njit(cache=True)
+def all_vcm_weights(sd, heuristic, beta, k, s, is_merge, Lf, Li, Cf, Ci, lf, enabled, merging, r,
+                    n_light, out_conn, out_merge):
+    """Every weight, connections s' (``out_conn`` [k+2]) and merges i' (``out_merge``
+    [k], index i'), of the path that technique (s, is_merge) built: each re-based on
+    the technique it weighs, so that Σ w = 1 can be checked on the fast code itself."""
+    S = k + 2
+    pf, pr, delta, logp, valid, ell, logm, mvalid = vcm_buffers(S)
+    gs = s
+    x0_point, xk_pinhole = gather_path_pdfs(sd, k, gs, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    technique_log_pdfs(pf, pr, delta, k, gs, x0_point, xk_pinhole, enabled, logp, valid)
+    path_merge_lengths(sd, k, gs, Lf, Li, Cf, Ci, r, ell)
+    log_np = math.log(sd.cam_pixels)
+    log_nm = math.log(merge_sample_count(n_light))
+    terms = np.full(2 * S, -math.inf)
+    ok = np.zeros(2 * S, dtype=np.bool_)
+    for sp in range(S):
+        terms[sp] = logp[sp] + (log_np if splats(k, sp) else 0.0)
+        ok[sp] = valid[sp]
+    for i in range(1, k):
+        terms[S + i] = logp[i] + log_nm + _log(ell[i] * pf[i])
+        ok[S + i] = merging and merge_obstacle(delta, k, i) == CAN_SAMPLE and terms[S + i] > -math.inf
+    n_ok = 0
+    best = -math.inf
+    for q in range(2 * S):
+        if ok[q]:
+            n_ok += 1
+            best = max(best, terms[q])
+    ties = 0
+    for q in range(2 * S):
+        if ok[q] and terms[q] >= best - TIE:
+            ties += 1
+    b = 1.0 if heuristic == BALANCE else beta
+    for q in range(2 * S):
+        if heuristic == NONE:
+            w = 1.0
+        elif not ok[q]:
+            w = 0.0
+        elif heuristic == UNIFORM:
+            w = 1.0 / n_ok
+        elif heuristic == MAXIMUM:
+            w = 1.0 / ties if terms[q] >= best - TIE else 0.0
+        else:
+            total = 0.0
+            for p in range(2 * S):
+                if ok[p]:
+                    total += math.exp(min(b * (terms[p] - terms[q]), 700.0))
+            w = 1.0 / total
+        if q < S:
+            out_conn[q] = w
+        elif q - S < out_merge.shape[0]:
+            out_merge[q - S] = w

@@ -144,3 +144,52 @@ def reference_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0) ->
     b = 1.0 if heuristic == BALANCE else beta
     q = np.where(able, (n * p) ** b, 0.0)
     return q / q.sum()
+
+
+def merge_support_length(sd, seg: int, point, radius: float) -> float:
+    """ℓ_r: the length of segment ``seg`` within ``radius`` of ``point`` on it (m), from the
+    segment's end points (docs/vertex_merging.md, "Corners")."""
+    a, b = np.asarray(sd.seg_a[seg], float), np.asarray(sd.seg_b[seg], float)
+    p = np.asarray(point, float)
+    return min(radius, float(np.hypot(*(p - a)))) + min(radius, float(np.hypot(*(p - b))))
+
+
+def reference_vcm_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0,
+                          radius: float = 0.01, n_light_paths: int | None = None,
+                          connections=None, merging: bool = True):
+    """Weights of every connection s = 0 … k+1 and every merge at x_1 … x_{k−1} of the
+    path, from the definitions: (w_conn [k+2], w_merge [k−1]).
+
+    The merge's pdf from scratch: p_{M,i} = ℓ_r(x_i) · ∏_{j≤i} p→(x_j) · ∏_{j≥i} p←(x_j)
+    (x_i sampled by both sub-paths, the light's landing within the kernel's support),
+    with N_L samples per pixel sample (P unless ``n_light_paths``).  ``connections``
+    [k+2] says which connections run (all by default); ``merging``, whether the merges do.
+    """
+    path = PathPdfs(sd, pos, seg, light)
+    k = path.k
+    P = sd.cam_pixels
+    conn = techniques_of_length(k)
+    merges = [Technique.merge(k, i) for i in range(1, k)]
+    run = np.ones(k + 2, bool) if connections is None else np.asarray(connections, bool)
+    n = [t.sample_count(P) for t in conn] + [t.sample_count(P, n_light_paths) for t in merges]
+    p = [path.technique_pdf(s) if run[s] and path.can_sample(s) else 0.0 for s in range(k + 2)]
+    for t in merges:
+        i = t.vertex
+        able = merging and t.can_sample(path.delta, path.point_light, path.pinhole)
+        ell = merge_support_length(sd, path.seg[i], path.pos[i], radius)
+        p.append(ell * float(np.prod(path.fwd[:i + 1]) * np.prod(path.rev[i:])) if able else 0.0)
+    n, p = np.array(n, float), np.array(p)
+    able = p > 0
+    if heuristic == NONE:
+        w = np.ones(len(p))
+    elif heuristic == UNIFORM:
+        w = able / able.sum()
+    elif heuristic == MAXIMUM:
+        best = (n * p).max()
+        top = able & (n * p >= best * (1.0 - 1e-12))   # ties: within a relative 1e-12
+        w = top / top.sum()
+    else:
+        b = 1.0 if heuristic == BALANCE else beta
+        q = np.where(able, (n * p) ** b, 0.0)
+        w = q / q.sum()
+    return w[:k + 2], w[k + 2:]
