@@ -13,10 +13,11 @@ import numpy as np
 from .bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .camera import camera_sample_ray
 from .lights import sample_light_direction, sample_light_point
-from .mis import all_vcm_weights, all_weights, mis_buffers, mis_weight, vcm_buffers, vcm_weight
+from .mis import (all_vcm_weights, all_weights, gather_path_pdfs, mis_buffers, mis_weight,
+                  vcm_buffers, vcm_weight)
 from .rng import seed_stream
-from .subpath import (F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y, camera_subpath, light_subpath,
-                      subpath_buffers)
+from .subpath import (F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y,
+                      camera_subpath, light_subpath, subpath_buffers)
 from .techniques import technique_contribution
 
 
@@ -185,9 +186,19 @@ def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, en
                                       merging, radius, sd.cam_pixels, pf, pr, dl, logp, valid, ell,
                                       logm, mvalid)
             if 1 <= s <= k - 1:
+                # merging at x_s on this very path: a light vertex y_s exactly at z_{k−s}, with
+                # the densities its step from y_{s−1} would have recorded (then restored)
+                gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, dl)
+                fwd, rev = Lf[s, F_PDF_AREA_FWD], Lf[max(s - 2, 0), F_PDF_AREA_REV]
+                Lf[s, F_PDF_AREA_FWD] = pf[s]
+                if s >= 2:
+                    Lf[s - 2, F_PDF_AREA_REV] = pr[s - 2]
                 w_merge[i, s] = vcm_weight(sd, heuristic, beta, k, s, True, Lf, Li, Cf, Ci, lf,
                                            enabled, merging, radius, sd.cam_pixels, pf, pr, dl, logp,
                                            valid, ell, logm, mvalid)
+                Lf[s, F_PDF_AREA_FWD] = fwd
+                if s >= 2:
+                    Lf[s - 2, F_PDF_AREA_REV] = rev
             all_vcm_weights(sd, heuristic, beta, k, s, False, Lf, Li, Cf, Ci, lf, enabled, merging,
                             radius, sd.cam_pixels, all_conn[i, s], all_merge[i, s])
             t = k + 1 - s

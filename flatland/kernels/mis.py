@@ -366,6 +366,22 @@ def path_merge_lengths(sd, k, s, Lf, Li, Cf, Ci, r, ell):
 
 
 @numba.njit(cache=True)
+def merged_path_pdfs(k, i, Lf, pf, pr):
+    """The two densities of a merged path that the light sub-path's own step y_{i−1} → y_i
+    decides, put in place of what gather_path_pdfs(s = i) computed for a connection
+    y_{i−1} → z_{k−i}: p→(x_i) = p→(y_i) and p←(x_{i−2}) (through y_{i−1}, arriving from
+    y_i), both as the walk recorded them.  At a specular y_{i−1} a connection has no
+    density (bsdf_pdf is 0 off the delta direction), while the walk recorded the
+    event's probability × η|cos| (bsdf.delta_measure), which cancels in the ratios like
+    any delta (the caustic L S D S E is merged at x_2 after the specular x_1).  The
+    other densities at the merge vertex use its camera position z_{k−i} and both
+    directions, light's and camera's (docs/vertex_merging.md)."""
+    pf[i] = Lf[i, F_PDF_AREA_FWD]
+    if i >= 2:
+        pr[i - 2] = Lf[i - 2, F_PDF_AREA_REV]
+
+
+@numba.njit(cache=True)
 def vcm_weight(sd, heuristic, beta, k, s, is_merge, Lf, Li, Cf, Ci, lf, enabled, merging, r,
                n_light, pf, pr, delta, logp, valid, ell, logm, mvalid):
     """MIS weight over the connections s' = 0 … k+1 and the merges at x_1 … x_{k−1}.
@@ -379,6 +395,8 @@ def vcm_weight(sd, heuristic, beta, k, s, is_merge, Lf, Li, Cf, Ci, lf, enabled,
     if heuristic == NONE:
         return 1.0
     x0_point, xk_pinhole = gather_path_pdfs(sd, k, s, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    if is_merge:
+        merged_path_pdfs(k, s, Lf, pf, pr)
     technique_log_pdfs(pf, pr, delta, k, s, x0_point, xk_pinhole, enabled, logp, valid)
     path_merge_lengths(sd, k, s, Lf, Li, Cf, Ci, r, ell)
     n_pixels = sd.cam_pixels
