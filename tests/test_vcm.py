@@ -190,25 +190,22 @@ def _pool_with(light: str, a=0.01, le=50.0, n=64):
     (a regular n-gon: intensity 2a·Le in every direction, to 0.1 %)."""
     from flatland import PointLight
     base = load_scene("pool")
+    # the pool's own lamp goes: left in, it would light the point-light scene as well and
+    # sit unseen inside the round lamp of the other
+    shapes = [sh for sh in base.shapes if sh.name != "lamp"]
     centre = np.array([0.15, 0.9])
     if light == "point":
-        return Scene(camera=base.camera, materials=base.materials, shapes=base.shapes,
+        return Scene(camera=base.camera, materials=base.materials, shapes=shapes,
                      lights=[PointLight(tuple(centre), intensity=2 * a * le)], name="pool, point light")
     R = a * np.pi / (n * np.sin(np.pi / n))   # mean width 2a = perimeter / π
     phi = 2 * np.pi * np.arange(n) / n
     lamp = Shape(points=(centre + R * np.stack([np.cos(phi), np.sin(phi)], 1)).tolist(), closed=True,
                  materials="lamp", name="round lamp")   # counter-clockwise: the front faces out
     mats = dict(base.materials, lamp=Material("lamp", albedo=0.0, emission=le, emission_side="front"))
-    return Scene(camera=base.camera, materials=mats, shapes=list(base.shapes) + [lamp],
-                 name="pool, round lamp")
+    return Scene(camera=base.camera, materials=mats, shapes=shapes + [lamp], name="pool, round lamp")
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="open: VCM's caustic total is 4.90 ± 0.06 against the round "
-                   "lamp's 2.78 ± 0.06 (seeds 3 and 2), a factor 1.76 ≈ η² = 1.77 of the water; "
-                   "the merging images agree with BPT where both can sample (the pool with its "
-                   "segment lamp: 21.3 against 21.0), so the light or the reference through the "
-                   "dielectric is suspect — to be found, not tolerated")
 def test_vcm_finds_the_pools_caustic():
     """Point light and pinhole: BPT is exactly zero where the camera looks through the
     water at the bottom (L S D S E, k = 4); VCM's merging at x₂ finds it, and its total
