@@ -5,7 +5,7 @@
     flatland render SCENE --length K --spp N --merge R [--merge-only] [--alpha A]   # VCM, BPM
     flatland bpt SCENE --max-length K --spp N [--independent] [--compare] [--out FILE]
     flatland mlt SCENE --length K --mutations N [--chains C] [--large-step P] [--seed S] --out FILE
-    flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--quiet]
+    flatland techniques SCENE --length K --out DIR [--spp N] [--seed S] [--mis H] [--merge R] [--quiet]
     flatland view SCENE --out plane.png|plane.npz [--length K | --max-length K] [--by-length]
                   [--what fluence|importance|both] [--paths N] [--extent X0 X1 Y0 Y1]
                   [--size W H] [--seed S]
@@ -103,6 +103,10 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--spp", type=int, default=DEFAULT_FIGURE_SPP,
                    help=f"samples per pixel of the table, default {DEFAULT_FIGURE_SPP}")
     f.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    f.add_argument("--merge", type=float, default=None, metavar="R",
+                   help="vertex connection and merging with radius R (scene units): write the "
+                        "VCM versions (technique_table_vcm.png, all_techniques_vcm.png, "
+                        "mis_weights_vcm.png), the merging techniques beside the connections")
     _mis_arguments(f)
     f.add_argument("--quiet", "-q", action="store_true", help="print nothing")
 
@@ -401,11 +405,13 @@ def _techniques(args) -> int:
     start = time.perf_counter()
     scene = load_scene(args.scene)
     paths = write_technique_figures(scene, args.length, args.out, spp=args.spp, seed=args.seed,
-                                    mis=args.mis, beta=args.beta, max_length=args.max_length)
+                                    mis=args.mis, beta=args.beta, max_length=args.max_length,
+                                    merge=args.merge)
     if not args.quiet:
         for path in paths:
             print(f"wrote {path}")
-        print(f"{scene.name}: {args.spp} spp, seed {args.seed}, {args.mis}, "
+        vcm = "" if args.merge is None else f"VCM radius {args.merge:g}, "
+        print(f"{scene.name}: {vcm}{args.spp} spp, seed {args.seed}, {args.mis}, "
               f"{time.perf_counter() - start:.1f} s")
     return 0
 

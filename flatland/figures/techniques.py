@@ -53,6 +53,8 @@ MIS_TECHNIQUE = 2
 
 #: the note under a cell naming the path classes its technique cannot sample
 MISSED = (150, 70, 40)
+#: the background of the technique table's merging rows
+MERGE_TINT = (241, 238, 230)
 
 HEURISTIC_NAMES = {"balance": "balance heuristic", "power": "power heuristic",
                    "max": "maximum heuristic", "uniform": "uniform weights",
@@ -457,12 +459,23 @@ class _TableLayout:
         return self.x_cells + s * (self.cell_w + self.gap)
 
 
+def _is_vcm(rows) -> bool:
+    """Whether the rows come from a VCM render (they carry merging techniques)."""
+    return getattr(rows[0], "merge_unweighted", None) is not None
+
+
 def technique_table(bpt, scene: Scene, white: float | None = None,
                     width: int = 1900) -> Image.Image:
-    """Veach's layout: rows k, columns s; unweighted strip over weight strip per cell."""
+    """Veach's layout: rows k, columns s; unweighted strip over weight strip per cell.
+
+    From a VCM render (:func:`~flatland.integrators.vcm.render_vcm_lengths`) every row k
+    has a merging row under it: merging at x_i (i = 1 … k−1), its cell between the
+    columns s = i and s = i + 1 (its path pdf is η p→(x_i) p_i = η p←(x_i) p_{i+1}).
+    """
     rows = bpt.lengths
     K = max(r.length for r in rows)
     kmin = min(r.length for r in rows)
+    vcm = _is_vcm(rows)
     S = K + 2
     P = len(rows[0].image)
     label_w, gap, sep = 130, 16, 34
@@ -473,6 +486,9 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
     row_h = head_h + strip_h + 4 + weight_h + foot_h
     images = [r.unweighted[i] for r in rows for i in range(len(r.s)) if r.can_sample[i]]
     images += [r.image for r in rows]
+    if vcm:
+        images += [r.merge_unweighted[q] for r in rows for q in range(len(r.merge_vertex))
+                   if r.merge_can_sample[q]]
     white = white or auto_white(images)
     white = white if white > 0 else 1.0
     x_cells = 32 + label_w
@@ -489,19 +505,42 @@ def technique_table(bpt, scene: Scene, white: float | None = None,
            f"of the row) and its row is darker. Each is good at different paths, and MIS keeps "
            f"from each what it samples best. The weighted techniques add up to the bidirectional "
            f"estimate on the right. A length-k path has k + 2 techniques.")
+    if vcm:
+        eta = 2 * r0.radius * P
+        sub = (f"Vertex connection and merging: each length k has its k + 2 connection techniques "
+               f"(upper row: s light-sub-path vertices, t = k + 1 − s camera-sub-path vertices, "
+               f"joined by an edge) and, under them, its k − 1 merging techniques: merging at xᵢ "
+               f"takes x₀ … xᵢ from a light sub-path and xᵢ … xₖ from a camera sub-path and accepts "
+               f"the light's yᵢ where it lands within r = {r0.radius:g} of the camera's xᵢ along "
+               f"the surface, dividing by the kernel's length 2r and by the N_L = {P} light "
+               f"sub-paths of an iteration (a merge sits between the connections s = i and "
+               f"s = i + 1: its path pdf is η p→(xᵢ) pᵢ with η = 2r N_L = {eta:.3g}). Each cell: "
+               f"the technique's own image (upper strip; a merge's is biased by its blur over 2r) "
+               f"and its MIS weight per pixel ({heuristic_name(r0.mis, r0.beta)}, one MIS over "
+               f"all 2k + 1 techniques, lower strip). The weighted techniques of both rows add "
+               f"up to the VCM estimate on the right. No merging at a specular vertex.")
     y_head = 18 + 46 + len(wrap_text(sub, f_sub, W - 64)) * round(17 * 1.3) + 22
     y_rows = y_head + 36
-    H = y_rows + len(rows) * row_h + (head_h + strip_h + 30) + 96
+    n_merge_rows = sum(1 for r in rows if r.length >= 2) if vcm else 0
+    H = y_rows + (len(rows) + n_merge_rows) * row_h + (head_h + strip_h + 30) + 96 + (34 if vcm else 0)
     lay = _TableLayout(S=S, cell_w=cell_w, gap=gap, sep=sep, x_cells=x_cells, x_comb=x_comb,
                        strip_h=strip_h, weight_h=weight_h, head_h=head_h, row_h=row_h,
                        y_head=y_head, y_rows=y_rows)
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
-    _title(draw, W, f"Bidirectional techniques, path lengths k = {kmin} … {K}: {scene.name}", [sub])
-    _table_heads(draw, lay, len(rows))
-    for ri, r in enumerate(rows):
-        _table_row(img, draw, lay, lay.y_rows + ri * row_h, r, scene, white)
-    ys = _table_total(img, draw, lay, lay.y_rows + len(rows) * row_h, bpt, white, kmin, K)
+    title = (f"Vertex connection and merging, path lengths k = {kmin} … {K}: {scene.name}, "
+             f"r = {r0.radius:g}" if vcm else
+             f"Bidirectional techniques, path lengths k = {kmin} … {K}: {scene.name}")
+    _title(draw, W, title, [sub])
+    _table_heads(draw, lay, len(rows) + n_merge_rows)
+    y = lay.y_rows
+    for r in rows:
+        _table_row(img, draw, lay, y, r, scene, white)
+        y += row_h
+        if vcm and r.length >= 2:
+            _table_merge_row(img, draw, lay, y, r, white)
+            y += row_h
+    ys = _table_total(img, draw, lay, y, bpt, white, kmin, K)
     _table_legend(img, draw, ys + strip_h + 34, white, P, r0)
     return img
 
@@ -557,11 +596,54 @@ def _table_row(img, draw, lay: _TableLayout, y: int, r, scene: Scene, white: flo
             draw.text((x, yw + weight_h + 20), _fit(note, f_tiny, cell_w), font=f_tiny,
                       fill=MISSED)
     x_comb = lay.x_comb
-    draw.text((x_comb, y + 2), "Σₛ wₛ · (technique s)", font=f_small, fill=INK)
+    draw.text((x_comb, y + 2), "Σ w · (every technique)" if _is_vcm([r]) else "Σₛ wₛ · (technique s)",
+              font=f_small, fill=INK)
     img.paste(strip_image(r.image, cell_w, strip_h, white), (x_comb, ys))
     draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(110, 110, 106))
     note = (f"black: no light reaches the camera along {k} edge{'s' if k > 1 else ''}"
             if total == 0 else f"mean {r.image.mean():.3g} W·m⁻¹·rad⁻¹")
+    _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
+
+
+def _table_merge_row(img, draw, lay: _TableLayout, y: int, r, white: float):
+    """Row k's merging techniques: merging at x_i between the columns s = i and s = i + 1,
+    its unweighted strip over its weight strip; the sum of the weighted merges on the right."""
+    f_small, f_label, f_tiny = font(15), font(19, bold=True), font(14)
+    k = r.length
+    ys = y + lay.head_h
+    yw = ys + lay.strip_h + 4
+    cell_w, strip_h, weight_h = lay.cell_w, lay.strip_h, lay.weight_h
+    draw.rectangle((24, y - 4, lay.x_comb - lay.sep // 2 - 8, y + lay.row_h - 12), fill=MERGE_TINT)
+    draw.text((32, ys + strip_h / 2 - 2), "merging", font=f_label, fill=INK, anchor="lm")
+    draw.text((32, ys + strip_h / 2 + 22), f"k = {k}: {k - 1} technique{'s' if k > 2 else ''}",
+              font=f_tiny, fill=MUTED, anchor="lm")
+    total = float(r.image.sum())
+    weights = r.merge_weights
+    for q, i in enumerate(r.merge_vertex):
+        tq = Technique.merge(k, int(i))
+        x = lay.x(int(i)) + (cell_w + lay.gap) // 2
+        draw.text((x, y + 2), _fit(f"{tq.label} · t = {tq.t}", f_small, cell_w), font=f_small,
+                  fill=INK)
+        if not r.merge_can_sample[q]:
+            hatch_box(img, (x, ys, x + cell_w, yw + weight_h), "cannot sample", f_tiny)
+            draw.rectangle((x, ys, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+            _paragraph(draw, (x, yw + weight_h + 3), r.merge_why_not[q], f_tiny, cell_w,
+                       fill=MUTED, spacing=1.15)
+            continue
+        img.paste(strip_image(r.merge_unweighted[q], cell_w, strip_h, white), (x, ys))
+        img.paste(weight_strip(weights[q], r.merge_unweighted[q] != 0, cell_w, weight_h), (x, yw))
+        draw.rectangle((x, ys, x + cell_w, ys + strip_h), outline=(180, 180, 176))
+        draw.rectangle((x, yw, x + cell_w, yw + weight_h), outline=(180, 180, 176))
+        note = (f"carries {100 * float(r.merge_weighted[q].sum()) / total:.0f} % of the row"
+                if total > 0 else "no light of this length")
+        draw.text((x, yw + weight_h + 3), _fit(note, f_tiny, cell_w), font=f_tiny, fill=MUTED)
+    x_comb = lay.x_comb
+    merged = r.merge_weighted.sum(axis=0)
+    draw.text((x_comb, y + 2), _fit("Σᵢ w · (merge at xᵢ)", f_small, cell_w), font=f_small, fill=INK)
+    img.paste(strip_image(merged, cell_w, strip_h, white), (x_comb, ys))
+    draw.rectangle((x_comb, ys, x_comb + cell_w, ys + strip_h), outline=(180, 180, 176))
+    note = (f"merging's part of the row: {100 * float(merged.sum()) / total:.0f} %"
+            if total > 0 else "no light of this length")
     _paragraph(draw, (x_comb, ys + strip_h + 5), note, f_tiny, cell_w, fill=MUTED, spacing=1.15)
 
 
@@ -570,7 +652,8 @@ def _table_total(img, draw, lay: _TableLayout, y: int, bpt, white: float, kmin: 
     ys = y + lay.head_h
     x_comb, cell_w, strip_h = lay.x_comb, lay.cell_w, lay.strip_h
     xsep = x_comb - lay.sep / 2
-    draw.text((xsep - lay.sep / 2, ys + strip_h / 2), f"the BPT image, all lengths k = {kmin} … {K}:",
+    what = "VCM" if _is_vcm(bpt.lengths) else "BPT"
+    draw.text((xsep - lay.sep / 2, ys + strip_h / 2), f"the {what} image, all lengths k = {kmin} … {K}:",
               font=font(22, bold=True), fill=INK, anchor="rm")
     draw.text((x_comb, y + 2), "Σₖ (combined of each row)", font=font(15), fill=INK)
     img.paste(strip_image(bpt.image, cell_w, strip_h, white), (x_comb, ys))
@@ -584,8 +667,15 @@ def _table_legend(img, draw, yl: int, white: float, P: int, r0):
     grey = (70, 70, 70)
     draw.text((32, yl), f"Upper strips: radiance, one exposure for the whole table (white = "
               f"{white:.3g} W·m⁻¹·rad⁻¹, sRGB); one column per camera pixel ({P} pixels).  "
-              f"{r0.spp} samples per pixel, seed {r0.seed}.", font=f_leg, fill=grey)
+              + ("" if _is_vcm([r0]) else f"{r0.spp} samples per pixel, seed {r0.seed}."),
+              font=f_leg, fill=grey)
     yl += 34
+    if _is_vcm([r0]):
+        draw.text((32, yl), f"{r0.spp} iterations, seed {r0.seed}: in each, every pixel traces one "
+                  f"camera and one light sub-path, and every camera vertex is merged with the "
+                  f"vertices of all {P} light sub-paths within r = {r0.radius:g}.", font=f_leg,
+                  fill=grey)
+        yl += 34
     label = "Lower strips: MIS weight"
     draw.text((32, yl + 10), label, font=f_leg, fill=grey, anchor="lm")
     xb = 32 + f_leg.getlength(label) + 14
@@ -927,7 +1017,7 @@ def _with_inset(scene, canvas, tf, nums, s):
 
 def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024, seed: int = 0,
                             mis: str = "balance", beta: float = 2.0,
-                            max_length: int | None = None) -> list[Path]:
+                            max_length: int | None = None, merge: float | None = None) -> list[Path]:
     """Write ``technique_table.png``, ``all_techniques.png`` and ``mis_weights.png``.
 
     ``length`` is the length of the example path of ``all_techniques.png`` and, by
@@ -935,6 +1025,12 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     comes from one :func:`~flatland.integrators.bpt.render_bpt` call over k = 1 … K with
     ``spp`` samples per pixel; the other two figures from a few sampled or
     constructed paths (fixed seeds derived from ``seed``).  Returns the paths written.
+
+    ``merge`` = r (scene units) writes the VCM versions instead, with the merging
+    techniques beside the connections: ``technique_table_vcm.png`` (from
+    :func:`~flatland.integrators.vcm.render_vcm_lengths`, ``spp`` iterations),
+    ``all_techniques_vcm.png`` and ``mis_weights_vcm.png``.  Without it the figures are
+    the BPT ones, bit for bit.
     """
     from ..integrators.bpt import check_settings, heuristic_code, render_bpt
     from ..kernels.render import _threads
@@ -947,8 +1043,13 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise SceneError("--out", f"{str(out)!r} is a file; give a directory")
-    out.mkdir(parents=True, exist_ok=True)
     sd = compile_scene(scene)
+    if merge is not None:
+        from ..integrators.vcm import check_merge_settings
+        check_merge_settings(merge, 1.0, float(sd.scene_size))
+        out.mkdir(parents=True, exist_ok=True)
+        return _write_vcm_figures(scene, sd, length, K, out, spp, seed, mis, beta, float(merge))
+    out.mkdir(parents=True, exist_ok=True)
 
     written = []
     # split by path class where that fits in memory, to name what each technique misses
@@ -962,10 +1063,7 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     ex = example_path(scene, length, seed=seed + 1, mis=mis, beta=beta, compiled=sd)
     p = out / "all_techniques.png"
     if ex is None:
-        _nothing("All possible bidirectional techniques",
-                 f"No sampled path of length {length} in {scene.name} has only non-delta (diffuse "
-                 f"or glossy) inner vertices, so no single path can be built by every connection "
-                 f"technique: try another --length or --seed.").save(p)
+        _nothing("All possible bidirectional techniques", _no_example(scene, length)).save(p)
     else:
         all_techniques_figure(scene, ex, mis, beta).save(p)
     written.append(p)
@@ -973,6 +1071,25 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     data = mis_weights_data(scene, seed=seed + 3, mis=mis, beta=beta, compiled=sd)
     p = out / "mis_weights.png"
     mis_weights_figure(scene, data).save(p)
+    written.append(p)
+    return written
+
+
+def _no_example(scene, length) -> str:
+    return (f"No sampled path of length {length} in {scene.name} has only non-delta (diffuse "
+            f"or glossy) inner vertices, so no single path can be built by every connection "
+            f"technique: try another --length or --seed.")
+
+
+def _write_vcm_figures(scene, sd, length, K, out, spp, seed, mis, beta, radius) -> list[Path]:
+    """The VCM versions of the three figures (see :func:`write_technique_figures`)."""
+    from ..integrators.vcm import render_vcm_lengths
+
+    written = []
+    vcm = render_vcm_lengths(scene, 1, K, spp, seed, radius=radius, mis=mis, beta=beta,
+                             compiled=sd)
+    p = out / "technique_table_vcm.png"
+    technique_table(vcm, scene).save(p)
     written.append(p)
     return written
 
