@@ -275,11 +275,18 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
                 last_i[kk, pix] = ng + uc
                 pool_last_i[b, kk, pix] = 0
             if cls[2].shape[0] > 0:
-                # the path classes' splats (see _add_to_class)
-                cls[6][pix] += cls[8][b, pix]
-                cls[8][b, pix] = 0.0
-                cls[7][pix] += cls[9][b, pix]
-                cls[9][b, pix] = 0.0
+                # the path classes' splats (see _add_to_class), element by element: an
+                # array-valued assignment would compile numba's shape-mismatch message
+                # formatting (some 4 s of a first run) for an error that cannot happen
+                tech_c, tech_b, image_c, image_b = cls[6], cls[8], cls[7], cls[9]
+                for slot in range(tech_c.shape[1]):
+                    for tt in range(2):
+                        for a in range(4):
+                            tech_c[pix, slot, tt, a] += tech_b[b, pix, slot, tt, a]
+                            tech_b[b, pix, slot, tt, a] = 0.0
+                    for a in range(2):
+                        image_c[pix, slot, a] += image_b[b, pix, slot, a]
+                        image_b[b, pix, slot, a] = 0.0
             pool_mark[b, pix] = 0
         pool_count[b] = 0
         sync[MERGED_UNITS] = ng + uc
