@@ -115,6 +115,9 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--json", default=None, help="also write the figures to this JSON file")
     bench.add_argument("--inspector", action="store_true",
                        help="only the inspector's responsiveness (click, refinement, idle; on Agg)")
+    bench.add_argument("--first-run", type=int, nargs="?", const=3, default=None, metavar="N",
+                       help="only the first-ever `flatland render cornell --length 4` (empty "
+                            "kernel cache), N times (default 3): wall and CPU time, load")
 
     i = sub.add_parser("inspect", help="live inspector: how a pixel got its value, "
                        "technique by technique (--screenshot FILE: headless .png)")
@@ -624,7 +627,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.inspector:
                 from .bench.inspector import main as inspector_bench
                 return inspector_bench(args.json)
-            return bench_main(args.quick, args.json)
+            if args.first_run is not None and args.first_run < 1:
+                raise SceneError("--first-run", f"needs a number of runs ≥ 1, not {args.first_run}")
+            return bench_main(args.quick, args.json, first_run=args.first_run or 0)
         if args.command == "inspect":
             from .inspector.app import run as inspect_run
             return inspect_run(args)

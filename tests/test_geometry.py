@@ -10,7 +10,7 @@ import numba
 import numpy as np
 import pytest
 
-from flatland.kernels.bvh import MAX_LEAF, STACK_SIZE, build_bvh
+from flatland.kernels.bvh import MAX_LEAF, PYTHON_BUILD_MAX, STACK_SIZE, build_bvh
 from flatland.kernels.geometry import (hit_point, intersect, intersect_brute,
                                        intersect_brute_many, intersect_many, visible)
 from flatland.scene import Camera, Material, PointLight, Scene, Shape, compile_scene
@@ -143,10 +143,33 @@ def test_bvh_degenerate_centroids():
     assert sorted(bvh.prims) == list(range(40))
 
 
+def test_small_scenes_build_the_same_bvh_uncompiled():
+    """Scenes of up to PYTHON_BUILD_MAX segments build their BVH in plain Python: the
+    same arrays as the compiled build, also for collinear and coincident segments, over
+    six orders of magnitude of scale."""
+    from flatland.kernels import bvh as B
+    rng = np.random.default_rng(5)
+    for trial in range(120):
+        S = int(rng.integers(0, PYTHON_BUILD_MAX + 1))
+        a = rng.random((S, 2)) * 10.0 ** int(rng.integers(-6, 7))
+        b = a + 0.05 * rng.standard_normal((S, 2))
+        if trial % 3 == 1:
+            a[:, 1] = b[:, 1] = 0.3
+        if trial % 3 == 2 and S > 2:
+            a[: S // 2], b[: S // 2] = a[0], b[0]
+        py, nb = B._build_python(a, b), B._build(a, b)
+        n = py[6]
+        assert (py[6], py[7]) == (nb[6], nb[7])
+        for x, y in zip(py[:5], nb[:5]):
+            assert x.dtype == y.dtype and np.array_equal(x[:n], y[:n])
+        assert py[5].dtype == nb[5].dtype and np.array_equal(py[5], nb[5])
+
+
 def test_bvh_build_time_million_segments():
     x = np.linspace(0.0, 100.0, 10**6 + 1)
     p = np.stack([x, np.sin(7 * x)], axis=1)
-    build_bvh(p[:10], p[1:11])   # compile / load the cache outside the timing
+    n = PYTHON_BUILD_MAX + 1     # compile / load the cache outside the timing
+    build_bvh(p[:n], p[1:n + 1])
     t = time.perf_counter()
     bvh = build_bvh(p[:-1], p[1:])
     elapsed = time.perf_counter() - t

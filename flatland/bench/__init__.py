@@ -23,7 +23,8 @@ Printed, never asserted (speed targets live here, not in tests):
   iteration, so the pixel count sets them);
 * start-up: the first-ever run (empty kernel cache, so JIT compilation included) and
   a warm run of ``flatland render cornell --length 4``, with peak memory, and the
-  peak memory of a 512-pixel render.
+  peak memory of a 512-pixel render; ``flatland bench --first-run [N]`` runs only the
+  first-ever run, N times (default 3), each with wall and CPU time and the load.
 
 A "sample" is one pixel sample: one camera and one light sub-path and every
 technique evaluated on them (for a single technique: the sub-paths it needs).
@@ -36,6 +37,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -232,19 +234,41 @@ def _child(args, cache_dir, code=None):
     env = {**os.environ, "NUMBA_CACHE_DIR": cache_dir}
     script = _CHILD if code is None else _CHILD.replace(
         "from flatland.cli import main\nmain(sys.argv[1:])\n", code.strip() + "\n")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-c", script, *args], capture_output=True, text=True,
                          env=env, timeout=900)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if out.returncode != 0:
         raise RuntimeError(f"benchmark child failed: {out.stderr[-2000:]}")
     rss = int(next(l.split()[1] for l in out.stdout.splitlines() if l.startswith("MAXRSS_KB")))
-    return {"wall_seconds": wall, "peak_memory_mb": rss / 1024}
+    # the child's CPU time (user + system): on a shared machine, wall time also counts
+    # the waits for a core, CPU time only the work
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {"wall_seconds": wall, "cpu_seconds": cpu, "peak_memory_mb": rss / 1024}
+
+
+FIRST_RUN_ARGS = ["render", "cornell", "--length", "4", "--spp", "64", "--quiet"]
+
+
+def first_runs(repeats: int = 1) -> list[dict]:
+    """``repeats`` first-ever runs of ``flatland render cornell --length 4``, each with a
+    private, empty kernel cache (so numba compiles everything it calls, without touching
+    the user's cache): wall and CPU seconds, peak memory, load average before and after."""
+    runs = []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as cache:
+            load_before = loadavg()
+            run = _child(FIRST_RUN_ARGS, cache)
+            run["loadavg"] = [load_before, loadavg()]
+            runs.append(run)
+    return runs
 
 
 def startup() -> dict:
     """First-ever (empty cache) and warm runs of ``flatland render cornell --length 4``."""
-    args = ["render", "cornell", "--length", "4", "--spp", "64", "--quiet"]
+    args = FIRST_RUN_ARGS
     with tempfile.TemporaryDirectory() as cache:
         # a private, empty cache: the first-ever run, without touching the user's cache
         load_before = loadavg()
@@ -344,10 +368,7 @@ def report(r: dict) -> str:
                   f"ratio {g['ratio']:.2f}" for g in v["growth"]]
     st = r["startup"]
     lines += ["", f"start-up of `{st['command']}`:",
-              f"  first-ever run (compiles): {st['first_ever']['wall_seconds']:.1f} s, "
-              f"peak {st['first_ever']['peak_memory_mb']:.0f} MB (target < 20 s)"
-              + (f"; load average {st['first_ever']['loadavg'][0]} before, "
-                 f"{st['first_ever']['loadavg'][1]} after" if "loadavg" in st["first_ever"] else ""),
+              "  first-ever run (compiles): " + _first_run_line(st["first_ever"]),
               f"  warm run: {st['warm']['wall_seconds']:.2f} s, peak {st['warm']['peak_memory_mb']:.0f} MB"
               " (best of 3; target < 2 s)",
               *([f"  warm run through the Python API (render_techniques, no command-line "
@@ -363,9 +384,36 @@ def report(r: dict) -> str:
     return "\n".join(lines)
 
 
-def main(quick: bool = False, json_path: str | None = None) -> int:
-    r = run(quick)
-    print(report(r))
+def _first_run_line(run: dict) -> str:
+    cpu = f" ({run['cpu_seconds']:.1f} s CPU)" if "cpu_seconds" in run else ""
+    load = (f"; load average {run['loadavg'][0]} before, {run['loadavg'][1]} after"
+            if "loadavg" in run else "")
+    return (f"{run['wall_seconds']:.1f} s wall{cpu}, peak {run['peak_memory_mb']:.0f} MB "
+            f"(target < 20 s){load}")
+
+
+def first_run_report(r: dict) -> str:
+    """The first-ever runs (``flatland bench --first-run``) as text, with the machine."""
+    m = r["machine"]
+    runs = r["first_runs"]
+    walls = sorted(x["wall_seconds"] for x in runs)
+    lines = [f"flatland bench --first-run on {m['cpu']}, {m['cores']} cores, Python {m['python']}, "
+             f"numba {m['numba']}, {m['date']}",
+             f"first-ever `flatland {' '.join(FIRST_RUN_ARGS)}` (empty kernel cache: numba compiles "
+             "what the command calls), target < 20 s:"]
+    lines += [f"  run {i + 1}: " + _first_run_line(x) for i, x in enumerate(runs)]
+    lines.append(f"  median {walls[len(walls) // 2]:.1f} s wall, best {walls[0]:.1f} s")
+    return "\n".join(lines)
+
+
+def main(quick: bool = False, json_path: str | None = None, first_run: int = 0) -> int:
+    if first_run:
+        r = {"machine": machine(), "first_runs": first_runs(first_run)}
+        r["machine"]["loadavg_end"] = loadavg()
+        print(first_run_report(r))
+    else:
+        r = run(quick)
+        print(report(r))
     if json_path:
         with open(json_path, "w") as f:
             json.dump(r, f, indent=1, default=float)

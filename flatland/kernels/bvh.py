@@ -39,6 +39,7 @@ exceeds the tree's depth.  SAH is used down to depth ``SAH_MAX_DEPTH``; below th
 halves the count, so the depth stays below SAH_MAX_DEPTH + log2(S / MAX_LEAF) + 1.
 """
 
+import types
 from typing import NamedTuple
 
 import numba
@@ -49,6 +50,11 @@ N_BINS = 16           # SAH bins per axis
 SAH_MAX_DEPTH = 32    # below this depth, split at the object median
 STACK_SIZE = 64       # traversal stack entries (kernels/geometry.py)
 BOX_PAD = 2.0 ** -40  # box padding relative to the largest |coordinate| (~9e-13)
+#: a scene of at most this many segments builds its BVH with the same code uncompiled
+#: (plain Python: ~1 ms for the Cornell box's 13 segments, ~30 ms at 128), so that a
+#: first run does not spend ~2 s compiling the build; the result is the same, array for
+#: array (IEEE double arithmetic either way, no fastmath)
+PYTHON_BUILD_MAX = 128
 
 
 class BVH(NamedTuple):
@@ -73,7 +79,7 @@ def build_bvh(seg_a: np.ndarray, seg_b: np.ndarray) -> BVH:
                          f"got {seg_a.shape} and {seg_b.shape}")
     if not (np.isfinite(seg_a).all() and np.isfinite(seg_b).all()):
         raise ValueError("segment endpoints must be finite")
-    out = _build(seg_a, seg_b)
+    out = (_build_python if seg_a.shape[0] <= PYTHON_BUILD_MAX else _build)(seg_a, seg_b)
     n_nodes, depth = int(out[6]), int(out[7])
     if depth >= STACK_SIZE:  # would take more than ~4e9 segments (see module docstring)
         raise ValueError(f"BVH depth {depth} exceeds the traversal stack ({STACK_SIZE})")
@@ -334,3 +340,13 @@ def _build(seg_a, seg_b):
         sp += 2
 
     return node_min, node_max, node_left, node_start, node_count, prims, n_nodes, max_depth
+
+
+def _uncompiled(kernel, **callees):
+    """The Python function behind a numba kernel, calling the Python functions behind
+    the kernels named in ``callees`` (so that running it compiles nothing)."""
+    f = kernel.py_func
+    return types.FunctionType(f.__code__, {**f.__globals__, **callees}, f.__name__)
+
+
+_build_python = _uncompiled(_build, _bin_of=_bin_of.py_func, _stable_order=_stable_order.py_func)
