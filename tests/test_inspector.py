@@ -51,7 +51,7 @@ def inspector():
 
 
 def strip_data(ins, kind, s=None):
-    return np.asarray(ins.view.strip_images[(kind, s)].get_array()).ravel().copy()
+    return np.asarray(ins.view.strip_values[(kind, s)]).ravel().copy()
 
 
 def light_powers(sd):
@@ -138,7 +138,7 @@ def test_length_changes_the_strips(inspector):
             assert np.allclose(strip_data(ins, "unweighted", s), im.unweighted[s] / v.white)
             assert np.allclose(strip_data(ins, "share", s), im.shares[s])
         else:
-            assert ("unweighted", s) not in v.strip_images
+            assert ("unweighted", s) not in v.strip_values
 
 
 def test_technique_and_pixel_click_draw_the_paths_and_numbers(inspector):
@@ -490,11 +490,18 @@ def test_bench_inspector_runs_and_reports_its_three_targets(tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     for what in ("click → paths on screen", "refinement to 1024 spp", "idle"):
         assert what in r.stdout
+    assert "machine:" in r.stdout
     import json
-    res = json.loads(out.read_text())
-    assert res["drag_renders"] == 1                 # 8 queued motions, one render: coalesced
-    assert res["refine_render_seconds"] > 0 and res["refine_on_screen_seconds"] >= res["refine_render_seconds"]
-    assert len(res["click_seconds"]) == 5 and all(t > 0 for t in res["click_seconds"])
+    out = json.loads(out.read_text())
+    assert out["machine"]["cores"] >= 1
+    for mode in ("window", "notebook"):
+        res = out["modes"][mode]
+        assert res["drag_renders"] == 1             # 8 queued motions, one render: coalesced
+        assert res["refine_render_seconds"] > 0
+        assert res["refine_on_screen_seconds"] >= res["refine_render_seconds"]
+        assert res["refine_with_paths_seconds"] >= res["refine_on_screen_seconds"]
+        assert len(res["click_seconds"]) == 5 and all(t > 0 for t in res["click_seconds"])
+        assert all(a >= c for a, c in zip(res["click_all_paths_seconds"], res["click_seconds"]))
 
 
 def test_key_b_lays_the_plane_fluence_under_the_scene_and_takes_it_away(inspector):

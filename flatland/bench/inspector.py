@@ -1,24 +1,32 @@
-"""``flatland bench --inspector``: how quickly the inspector answers, on Agg.
+"""``flatland bench --inspector``: how quickly the inspector answers, drawing on Agg.
 
-Three targets (issue 11), measured warm (kernels compiled, one click and one
-refinement done before timing) on a 1600 × 900 figure of the Cornell box, k = 3:
+Three targets (issue 11), measured warm (kernels compiled, a click and a refinement
+done before timing) on the inspector's default window, 1600 × 900 px at 100 dpi, of the
+Cornell box, k = 3:
 
-* **click → paths on screen ≤ 0.3 s**: a press on a strip pixel that has not been
-  inspected yet, until the figure has been drawn with its paths and numbers (the
-  press handler samples the pixel's paths, updates the artists and draws);
+* **click → paths on screen ≤ 0.3 s**: a press on a strip pixel not inspected yet, until
+  the canvas holds its paths and numbers (the press handler samples the pixel's first
+  batch of sub-path pairs, updates the artists and draws).  Where a technique found no
+  path in that batch the timer draws the larger batch next: "all paths" is the time
+  until that is on screen too;
 * **refinement to 1024 spp on screen ≤ 1.5 × its render time**: from the change that
   restarts the render (a light put down elsewhere, as at the end of a drag; a widget
-  such as the MIS radio would add its own redraw of the whole figure) until the last
-  pass is drawn, driving the inspector's own timer callback as an event loop does (a tick
-  every ``interval`` ms); the render time is the sum of the passes' own seconds;
-* **idle ≤ 1 s after the last interaction**: from the last event of an 8-motion drag
-  of the light until the timer has stopped (nothing left to render or draw); the
-  motions arrive together, as a window's queued events do, and only the latest light
-  position is rendered.
+  such as the MIS radio would add its own redraw of the whole figure) until the canvas
+  holds the image of the last pass, driving the inspector's own timer callback as an
+  event loop does (a tick every ``TICK_MS``).  The render time is the passes' own
+  seconds; beside it, one ``render_techniques`` call of all the samples at once;
+* **idle ≤ 1 s after the last interaction**: from the last event of an 8-motion drag of
+  the light until the timer has stopped (nothing left to render or draw); the motions
+  arrive together, as a window's queued events do, and only the latest light position
+  is rendered.
 
-On Agg ``draw_idle`` draws at once, so "on screen" means "drawn into the canvas"; a
-window adds its own blit.  The real-window and real-browser versions are the tests
-marked ``browser`` (tests/test_inspector_real.py).
+"On screen" is the moment the draw into the canvas's Agg buffer has finished: in a Tk
+window the blit of the changed region to the screen follows (a copy of those pixels).
+Two ways of drawing are measured: blitting the changed panels over a cached background
+(Tk, Qt: ``window``), and drawing the whole figure every time (``notebook``: ipympl
+cannot blit; it then also encodes the changed pixels as a PNG and sends them to the
+browser, which this does not count).  The real-window and real-browser versions are the
+tests marked ``browser`` (tests/test_inspector_real.py).
 """
 
 from __future__ import annotations
@@ -32,67 +40,91 @@ import numpy as np
 from .machine import loadavg, machine
 
 TARGETS = {"click_seconds": 0.3, "refine_ratio": 1.5, "idle_seconds": 1.0}
+MODES = ("window", "notebook")
 
 
 def _loop(ins, max_seconds: float = 120.0) -> float:
     """Run the inspector's timer callback like an event loop until it stops; the seconds."""
     start = time.perf_counter()
-    interval = ins.timer.interval / 1000
     while ins._timer_running and time.perf_counter() - start < max_seconds:
-        time.sleep(interval)
+        time.sleep(ins.timer.interval / 1000)
         ins._on_timer()
     return time.perf_counter() - start
 
 
+def _first_draw(ins, since: float, test) -> float | None:
+    """Seconds from ``since`` to the first logged draw after it that passes ``test``."""
+    for t, spp, revision, paths in ins.draw_log:
+        if t > since and test(spp, revision, paths):
+            return t - since
+    return None
+
+
+def _single_render(st, repeats: int = 3) -> float:
+    """The best of ``repeats`` renders of all the samples in one call (no passes)."""
+    from ..integrators.bpt import render_techniques
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        render_techniques(st.scene, st.length, st.spp, st.seed, st.mis, st.beta, compiled=st.sd,
+                          classes=st.split_by_class)
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
 def run(scene: str = "cornell", length: int = 3, spp: int = 1024, size=(1600, 900),
-        clicks: int = 5, progress: bool = True) -> dict:
+        clicks: int = 5, mode: str = "window", progress: bool = True) -> dict:
     import matplotlib
     matplotlib.use("Agg")
     from .. import load_scene
     from ..inspector.app import Inspector
 
     if progress:
-        print("[bench] inspector (warming up) …", file=sys.stderr, flush=True)
+        print(f"[bench] inspector, {mode} (warming up) …", file=sys.stderr, flush=True)
     load = [loadavg()]
     ins = Inspector(load_scene(scene), length=length, spp=spp, live=True,
-                    figsize=(size[0] / 100, size[1] / 100), dpi=100)
+                    figsize=(size[0] / 100, size[1] / 100), dpi=100, blit=mode == "window")
     ins._kick()
     _loop(ins)                                  # warm: compile, first refinement, a click
     P = ins.state.n_pixels
-    ins.click_pixel(P // 3)
-    _loop(ins)
+    for j in (P // 3, 0):                       # 0: a dark corner, the larger batch too
+        ins.click_pixel(j)
+        _loop(ins)
+    st = ins.state
 
     # clicks: new pixels, each sampled afresh
-    click_seconds, path_seconds = [], []
+    click_seconds, all_paths_seconds, larger, path_seconds = [], [], [], []
     for j in np.linspace(P // 5, P - P // 5, clicks).astype(int):
-        draws = ins.draws
         t0 = time.perf_counter()
         ins.click_pixel(int(j))
-        t1 = time.perf_counter()
-        assert ins.draws > draws and ins.state.pixel == int(j)
-        click_seconds.append(t1 - t0)
-        t2 = time.perf_counter()
-        ins.state.drop_pixel_paths()
-        ins.state.pixel_paths
-        path_seconds.append(time.perf_counter() - t2)
+        shown = _first_draw(ins, t0, lambda spp, rev, paths: paths)
+        assert shown is not None and st.pixel == int(j)
+        click_seconds.append(shown)
+        larger.append(not st.pixel_paths_complete)
         _loop(ins)
+        all_paths_seconds.append(ins.draw_log[-1][0] - t0)
+        t2 = time.perf_counter()
+        st.drop_pixel_paths()
+        st.complete_pixel_paths()
+        path_seconds.append(time.perf_counter() - t2)
 
     # a refinement from scratch to spp, on screen: restarted by a light put down somewhere
     # else (the end of a drag; a widget would add its own redraw of the whole figure)
-    c = np.asarray(ins.state.lights[0].centre)
+    c = np.asarray(st.lights[0].centre)
     draws0 = ins.draws
     t0 = time.perf_counter()
-    ins.state.move_light(0, c + np.array([0.05, 0.0]) * ins.view.size)
+    st.move_light(0, c + np.array([0.05, 0.0]) * ins.view.size)
     ins._touch()
-    ins._kick()
     _loop(ins)
-    on_screen = time.perf_counter() - t0
-    render = sum(p.seconds for p in ins.state.passes)
+    rev = st.revision
+    image = _first_draw(ins, t0, lambda n, r, paths: n == spp and r == rev)
+    with_paths = _first_draw(ins, t0, lambda n, r, paths: n == spp and r == rev and paths)
+    render = sum(p.seconds for p in st.passes)
     draws_refine = ins.draws - draws0
-    assert ins.state.done and ins.state.rendered_spp == spp
+    assert st.done and st.rendered_spp == spp and image is not None
+    single = _single_render(st)
 
     # a drag: 8 motions queued together, then the release; idle when the timer stops
-    st = ins.state
     c0 = np.asarray(st.lights[0].centre)
     grab = ins._grab_point(0)
     ax = ins.view.scene_ax
@@ -114,30 +146,41 @@ def run(scene: str = "cornell", length: int = 3, spp: int = 1024, size=(1600, 90
     idle_click = time.perf_counter() - t_last
     load.append(loadavg())
     ins.close()
-    out = dict(scene=scene, length=length, spp=spp, size=list(size), pixels=P,
-               click_seconds=click_seconds, click_median=statistics.median(click_seconds),
-               click_max=max(click_seconds), path_sampling_seconds=path_seconds,
-               refine_render_seconds=render, refine_on_screen_seconds=on_screen,
-               refine_ratio=on_screen / render, refine_passes=len(st.passes),
-               refine_draws=draws_refine,
-               drag_motions=8, drag_renders=drag_renders, drag_light_moved=moved,
-               idle_after_drag_seconds=idle, idle_after_click_seconds=idle_click,
-               loadavg=load)
-    return out
+    return dict(mode=mode, scene=scene, length=length, spp=spp, size=list(size), pixels=P,
+                click_seconds=click_seconds, click_median=statistics.median(click_seconds),
+                click_max=max(click_seconds), click_larger_batch=larger,
+                click_all_paths_seconds=all_paths_seconds, path_sampling_seconds=path_seconds,
+                refine_render_seconds=render, refine_single_render_seconds=single,
+                refine_on_screen_seconds=image, refine_with_paths_seconds=with_paths,
+                refine_ratio=image / render, refine_ratio_single=image / single,
+                refine_passes=len(st.passes), refine_draws=draws_refine,
+                drag_motions=8, drag_renders=drag_renders, drag_light_moved=moved,
+                idle_after_drag_seconds=idle, idle_after_click_seconds=idle_click,
+                loadavg=load)
 
 
 def report(r: dict) -> str:
     ok = lambda good: "meets the target" if good else "MISSES the target"   # noqa: E731
-    lines = [f"inspector on Agg ({r['scene']}, k = {r['length']}, {r['pixels']} pixels, "
-             f"{r['size'][0]} × {r['size'][1]} px; load average {r['loadavg'][0]} → {r['loadavg'][1]}):",
+    how = {"window": "blitting the changed panels, as a Tk or Qt window",
+           "notebook": "drawing the whole figure each time, as ipympl (+ its PNG, not counted)"}
+    n_larger = sum(r["click_larger_batch"])
+    lines = [f"inspector, {r['mode']}: {how[r['mode']]} ({r['scene']}, k = {r['length']}, "
+             f"{r['pixels']} pixels, {r['size'][0]} × {r['size'][1]} px; load average "
+             f"{r['loadavg'][0]} → {r['loadavg'][1]}):",
              f"  click → paths on screen: median {r['click_median']:.3f} s, max {r['click_max']:.3f} s "
-             f"over {len(r['click_seconds'])} new pixels (of which sampling the paths "
-             f"{statistics.median(r['path_sampling_seconds']):.3f} s); target ≤ "
+             f"over {len(r['click_seconds'])} new pixels (sampling all of a pixel's paths: median "
+             f"{statistics.median(r['path_sampling_seconds']):.3f} s, max "
+             f"{max(r['path_sampling_seconds']):.3f} s); target ≤ "
              f"{TARGETS['click_seconds']} s: {ok(r['click_max'] <= TARGETS['click_seconds'])}",
+             f"    {n_larger} of them needed the larger batch of sub-path pairs: every path on "
+             f"screen after max {max(r['click_all_paths_seconds']):.3f} s",
              f"  refinement to {r['spp']} spp: rendered in {r['refine_render_seconds']:.3f} s "
-             f"({r['refine_passes']} passes, {r['refine_draws']} draws), on screen after {r['refine_on_screen_seconds']:.3f} s "
-             f"= {r['refine_ratio']:.2f} × (target ≤ {TARGETS['refine_ratio']}: "
-             f"{ok(r['refine_ratio'] <= TARGETS['refine_ratio'])})",
+             f"({r['refine_passes']} passes; one call: {r['refine_single_render_seconds']:.3f} s), "
+             f"on screen after {r['refine_on_screen_seconds']:.3f} s = {r['refine_ratio']:.2f} × "
+             f"the passes ({r['refine_ratio_single']:.2f} × the one call; {r['refine_draws']} draws; "
+             f"the pixel's paths, sampled again after the image, at "
+             f"{r['refine_with_paths_seconds']:.3f} s); target ≤ {TARGETS['refine_ratio']}: "
+             f"{ok(r['refine_ratio'] <= TARGETS['refine_ratio'])}",
              f"  drag of 8 queued motions: {r['drag_renders']} render(s) of the light's latest "
              f"position; idle {r['idle_after_drag_seconds']:.3f} s after the release, "
              f"{r['idle_after_click_seconds']:.3f} s after a click (target ≤ "
@@ -146,12 +189,23 @@ def report(r: dict) -> str:
     return "\n".join(lines)
 
 
+def machine_line(m: dict) -> str:
+    import matplotlib
+    return (f"machine: {m['cpu']}, {m['cores']} cores, numba {m['numba_threads']} threads; "
+            f"Python {m['python']}, numpy {m['numpy']}, numba {m['numba']}, matplotlib "
+            f"{matplotlib.__version__}; {m['date']}")
+
+
 def main(json_path: str | None = None) -> int:
     import json
-    r = run()
-    r["machine"] = machine()
-    print(report(r))
+    m = machine()
+    print(machine_line(m))
+    out = {"machine": m, "modes": {}}
+    for mode in MODES:
+        r = run(mode=mode)
+        out["modes"][mode] = r
+        print(report(r), flush=True)
     if json_path:
         with open(json_path, "w") as f:
-            json.dump(r, f, indent=1, default=float)
+            json.dump(out, f, indent=1, default=float)
     return 0

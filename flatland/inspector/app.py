@@ -25,7 +25,14 @@ Responsiveness: every handler changes the state and marks the view dirty; a sing
 timer does the work — it applies the latest light position of a drag (the motions in
 between are dropped), renders progressive passes for a time budget, and updates the
 artists and asks for a draw only when the previous draw has reached the screen.  With
-nothing left to do the timer stops and nothing draws: the kernel goes idle.
+nothing left to do the timer stops and nothing draws: the kernel goes idle.  A change
+that restarts the render is drawn by the timer with its first passes (a render that
+would end soon after is drawn once, finished), the image before the pixel's paths; a
+click draws at once, with the paths of the pixel's first batch of sub-path pairs (the
+larger batch, where a technique found none, follows at the next tick).  Where the
+canvas can blit (Tk, Qt, Agg) a draw redraws only the changed panels over a cached
+background; under ipympl every draw is whole.  The texts are drawn from cached glyphs
+(:mod:`flatland.inspector.text`).
 :class:`Inspector`'s ``click_pixel``, ``drag_light``, ``scroll_light``, ``press_key``,
 ``set_length`` … drive the same handlers with synthesized events, for tests, scripted
 figures and the benchmark (:mod:`flatland.bench.inspector`).
@@ -36,6 +43,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from collections import deque
 
 import matplotlib
 import matplotlib.pyplot as plt
@@ -79,7 +87,7 @@ class Inspector:
     def __init__(self, scene, length: int = 3, technique=None, mis: str = "balance",
                  spp: int = 1024, seed: int = 0, beta: float = 2.0, pixel=None, fig=None,
                  figsize=None, dpi: float | None = None, max_length: int = 8, live: bool = True,
-                 **state_options):
+                 blit: bool | None = None, **state_options):
         if isinstance(scene, str):
             from ..scene import load_scene
             scene = load_scene(scene)
@@ -94,6 +102,9 @@ class Inspector:
         self.fig = fig
         self.view = InspectorView(self.state, fig, mis_options=len(HEURISTICS))
         self.live = live
+        # live, a click shows the pixel's first batch of paths and the timer draws the larger
+        # batch (if some technique found none) after it: a click answers at once
+        self.state.quick_paths = live
         self._drag = None
         self._pending_move = None       # the latest light position of a drag, not yet rendered
         self._syncing = False
@@ -104,8 +115,14 @@ class Inspector:
         self.draw_seconds = 0.0         # request → drawn, of the latest draw
         self.draws = 0                  # completed draws (draw_event), for the benchmark
         self.blits = 0                  # of which blits of the dynamic artists only
-        # Agg canvases (Tk, Qt, Agg itself) blit; ipympl's cannot (it sends whole PNG diffs)
-        self.blit = bool(getattr(fig.canvas, "supports_blit", False)) and not in_notebook()
+        #: the latest completed draws: (perf_counter, spp shown, render revision, paths shown)
+        self.draw_log = deque(maxlen=64)
+        self._shown = None              # what the requested draw shows (for draw_log)
+        self._picture_revision = None   # the render revision the latest picture showed
+        # Agg canvases (Tk, Qt, Agg itself) blit; ipympl's cannot (it sends whole PNG diffs);
+        # blit=False draws the whole figure every time, as under ipympl (for the benchmark)
+        can = bool(getattr(fig.canvas, "supports_blit", False)) and not in_notebook()
+        self.blit = can if blit is None else bool(blit) and can
         self._background = None
         self._background_key = None
         self.drag_render_seconds: list[float] = []   # first-pass times during drags
@@ -119,7 +136,7 @@ class Inspector:
                       canvas.mpl_connect("key_press_event", self._on_key),
                       canvas.mpl_connect("resize_event", self._on_resize),
                       canvas.mpl_connect("draw_event", self._on_draw)]
-        self.timer = canvas.new_timer(interval=30)
+        self.timer = canvas.new_timer(interval=self.TICK_MS)
         self.timer.add_callback(self._on_timer)
         self._timer_running = False
         self.redraw()
@@ -228,17 +245,30 @@ class Inspector:
 
     # --- drawing: coalesced ----------------------------------------------------------------------
 
-    def redraw(self, groups=None):
+    def redraw(self, groups=None, paths: bool = True):
         """Update the artists and show them now (handlers call :meth:`_touch` instead).
 
         ``groups``: the panels that changed (:data:`InspectorView.GROUPS`), or None for all:
-        when blitting, only their regions are drawn again.
+        when blitting, only their regions are drawn again.  ``paths=False``: paths that a
+        change dropped are left out, not sampled (:meth:`InspectorView.update`).
         """
-        self.view.update()
+        st = self.state
+        self.view.update(paths=paths)
         self._set_animated(self.blit)   # before a widget's own draw_idle draws the figure
         self._sync_widgets()
         self._dirty = False
+        self._picture_revision = st.revision
+        self._shown = (st.rendered_spp, st.revision, st.has_pixel_paths)
         self._request_draw(groups)
+
+    def _drawn(self):
+        now = time.perf_counter()
+        if self._draw_requested is not None:
+            self.draw_seconds = now - self._draw_requested
+        self._draw_requested = None
+        self.draws += 1
+        if self._shown is not None:
+            self.draw_log.append((now, *self._shown))
 
     def _request_draw(self, groups=None):
         """Blit the changed artists over the cached background if the canvas can and nothing
@@ -248,10 +278,8 @@ class Inspector:
                 and self._background_key == self.view.layout_revision():
             self._set_animated(True)
             self._blit_dynamic(groups)
-            self.draw_seconds = time.perf_counter() - self._draw_requested
-            self._draw_requested = None
-            self.draws += 1
             self.blits += 1
+            self._drawn()
             return
         self._draw_pending = True
         self._set_animated(self.blit)
@@ -297,11 +325,8 @@ class Inspector:
                 self._background = None
             self._set_animated(True)
             self._blit_dynamic(restore=False)
-        if self._draw_requested is not None:
-            self.draw_seconds = time.perf_counter() - self._draw_requested
         self._draw_pending = False
-        self._draw_requested = None
-        self.draws += 1
+        self._drawn()
 
     #: light sub-paths behind the backdrop (about a second), and its width in cells
     BACKDROP_PATHS = 100_000
@@ -325,9 +350,11 @@ class Inspector:
         self.view.set_backdrop(rgb[::-1], (x0, x1, y0, y1))   # row 0 of r is at the top
 
     def _touch(self):
-        """The state changed: show it now, or (live, with a draw still on its way) at the next tick."""
-        if self.live and self._draw_pending and self._timer_running:
+        """The state changed: show it now, or (live) at the next tick if a draw is still on
+        its way or the change restarted the render (the timer draws it with its first passes)."""
+        if self.live and ((self._draw_pending and self._timer_running) or not self.state.passes):
             self._dirty = True
+            self._kick()
             return
         self.redraw()
         self._kick()
@@ -507,37 +534,60 @@ class Inspector:
 
     # --- the timer: drags, passes, draws -----------------------------------------------------
 
-    #: seconds of passes between two draws while refining, at least (and ≥ 4 draws' time)
+    #: milliseconds between the timer's ticks (a tick with nothing to do stops it)
+    TICK_MS = 5
+    #: seconds of passes before the first picture of a restarted render, and between two
+    #: later pictures, at least (and ≥ 4 draws' time: the draws add at most a quarter to
+    #: the refinement); a render whose rest would take less than that is drawn finished
+    FIRST_PICTURE = 0.1
     PASS_BUDGET = 0.3
     #: a draw asked for but not done after this many seconds (no front end to show it,
     #: e.g. a notebook run by nbclient) is given up on
     DRAW_TIMEOUT = 2.0
 
+    def _render(self, budget):
+        """Passes for about ``budget`` seconds, and on to the last one if what is left would
+        take less than that again: a picture only where the refinement has far to go (each
+        picture delays the final one by a draw)."""
+        st, start = self.state, time.perf_counter()
+        while st.step():
+            if time.perf_counter() - start > budget and st.remaining_seconds() > budget:
+                break
+
     def _on_timer(self):
+        """One tick: the first that applies of a light's latest position, waiting for the
+        last draw, a restarted render's first picture or the rest of a render nearly done
+        (its passes, then the image, without the paths the change dropped), the pixel's
+        paths, the larger batch of them, more passes, a changed state; else stop."""
+        st = self.state
         if self._pending_move is not None:
             self._apply_move()
             return
         if self._draw_pending and time.perf_counter() - self._draw_requested < self.DRAW_TIMEOUT:
             return                  # the last picture is not on screen yet: wait for it
         self._draw_pending = False
-        if not self.state.done:
-            start = time.perf_counter()
-            # at least 4 draws' time of passes per draw: the draws add at most a quarter
-            budget = max(self.PASS_BUDGET, 4 * self.draw_seconds)
-            while self.state.step():
-                if time.perf_counter() - start > budget:
-                    break
-            if not self._dirty:         # only passes since the last picture
-                self.redraw(groups=("header", "strips", "pixel_table"))
-                return
-        if self._dirty:
+        first = self._picture_revision != st.revision
+        if not st.done and (first or st.remaining_seconds() <= self.PASS_BUDGET):
+            # a restarted render's first picture, or the end of one that is nearly done:
+            # the image before the paths a change dropped (sampled at the next tick)
+            self._render(self.FIRST_PICTURE if first else self.PASS_BUDGET)
+            self.redraw(groups=None if first or self._dirty else ("header", "strips", "pixel_table"),
+                        paths=False)
+        elif not st.has_pixel_paths:
+            self.redraw(groups=("header", "scene", "path_table"))
+        elif not st.pixel_paths_complete:
+            st.complete_pixel_paths()
+            self.redraw(groups=None if self._dirty else ("header", "scene", "path_table"))
+        elif not st.done:
+            self._render(max(self.PASS_BUDGET, 4 * self.draw_seconds))
+            self.redraw(groups=None if self._dirty else ("header", "strips", "pixel_table"))
+        elif self._dirty:
             self.redraw()
-            return
-        self._stop()
+        else:
+            self._stop()
 
     def _kick(self):
-        if self.live and not self._timer_running and (
-                not self.state.done or self._dirty or self._pending_move is not None):
+        if self.live and not self._timer_running and self.busy:
             self.timer.start()
             self._timer_running = True
 
@@ -547,9 +597,10 @@ class Inspector:
 
     @property
     def busy(self) -> bool:
-        """Whether anything is left to do: a pass, a draw, a light move."""
-        return (not self.state.done or self._dirty or self._draw_pending
-                or self._pending_move is not None)
+        """Whether anything is left to do: a pass, a draw, a light move, the pixel's paths."""
+        st = self.state
+        return (not st.done or self._dirty or self._draw_pending or self._pending_move is not None
+                or not st.pixel_paths_complete)
 
     # --- driving it from code: synthesized events through the same handlers ---------------------
 

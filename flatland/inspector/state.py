@@ -265,6 +265,8 @@ class PixelPaths:
 
     ``pairs`` sub-path pairs were drawn; technique s built ``found[s]`` paths that
     contribute to the pixel, of which ``paths[s]`` were kept (see compute_pixel_paths).
+    ``complete`` False: a technique that can sample the scene found none yet, and the
+    larger batch is still to be drawn.
     """
 
     pixel: int
@@ -275,6 +277,7 @@ class PixelPaths:
     paths: dict[int, list[SamplePath]]
     found: dict[int, int] = field(default_factory=dict)   # paths each technique found
     choose: str = "contribution"
+    complete: bool = True      # False: the first batch only (compute_pixel_paths' escalate)
 
     def all(self) -> list[SamplePath]:
         return [p for s in sorted(self.paths) for p in self.paths[s]]
@@ -283,7 +286,7 @@ class PixelPaths:
 def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: float,
                         per_technique: int = 3, pairs: int | None = None,
                         max_pairs: int = 16384, can_sample=None,
-                        choose: str = "contribution") -> PixelPaths:
+                        choose: str = "contribution", escalate: bool = True) -> PixelPaths:
     """Up to ``per_technique`` paths of each technique that contribute to ``pixel``.
 
     Starts with ``pairs`` sub-path pairs (default 8 per pixel of the image, within
@@ -298,6 +301,10 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
     comes from, not the many paths that add almost nothing); ``"first"`` keeps the
     first ones drawn.  Both are deterministic: the resampling draws from a generator
     seeded by (seed, pixel, s).
+
+    ``escalate=False`` stops after the first batch; the result's ``complete`` then says
+    whether the larger batch would have been drawn (a live inspector shows the first
+    batch's paths at once and draws the larger one at its next tick).
     """
     from ..kernels.diagnostics import sample_technique_paths
     from ..reference.mis import PathPdfs, reference_weights
@@ -313,7 +320,8 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
         pos, seg, value, _, light, splat, weights_all = sample_technique_paths(
             sd, k, pixel, seed, pairs, heuristic, float(beta))
         found = ((value != 0) & (splat == pixel)).any(axis=0)
-        if (found | ~wanted).all() or pairs >= max_pairs:
+        complete = bool((found | ~wanted).all()) or pairs >= max_pairs
+        if complete or not escalate:
             break
         pairs = max_pairs       # one more, larger batch (it repeats the first: same streams)
     counts = np.array([tq.sample_count(P) for tq in techniques_of_length(k)], dtype=np.int64)
@@ -340,7 +348,7 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
                 pdfs=pdfs, can_sample=able, counts=counts, weights=np.asarray(w, float),
                 fast_weights=weights_all[i, s].copy()))
     return PixelPaths(pixel=pixel, length=k, mis=mis, beta=float(beta), pairs=pairs, paths=out,
-                      found=found, choose=choose)
+                      found=found, choose=choose, complete=complete)
 
 
 # ---------------------------------------------------------------------------------
@@ -431,6 +439,7 @@ class InspectorState:
         self.mis = mis
         self.paths_per_technique = int(paths_per_technique)
         self.max_pairs = int(max_pairs)
+        self.quick_paths = False        # see pixel_paths
         self._first_spp = first_spp
         self.scene = scene
         self.sd = None
@@ -625,6 +634,17 @@ class InspectorState:
             self.first_render_seconds = seconds
         return len(self.passes) < len(self._schedule)
 
+    def remaining_seconds(self) -> float:
+        """About how long the passes left would take: their samples at the latest pass's
+        seconds per sample (0 when done; inf before the first pass)."""
+        left = sum(self._schedule[len(self.passes):])
+        if not left:
+            return 0.0
+        if not self.passes:
+            return math.inf
+        last = self.passes[-1]
+        return left * last.seconds / last.spp
+
     def refine(self, max_seconds: float | None = None) -> TechniqueImages:
         """Render passes until done (or for about ``max_seconds``); the combined images."""
         start = time.perf_counter()
@@ -673,12 +693,38 @@ class InspectorState:
 
     @property
     def pixel_paths(self) -> PixelPaths:
-        if self._pixel_paths is None:
+        """The selected pixel's paths (sampled at the first look after a change).
+
+        With ``quick_paths`` set (a live inspector), a search that needs the larger batch
+        of sub-path pairs stops after the first one and the result says ``complete=False``
+        until :meth:`complete_pixel_paths`; otherwise the search is whole at once.  Both
+        end with the same paths.
+        """
+        pp = self._pixel_paths
+        if pp is None or not (pp.complete or self.quick_paths):
             self._pixel_paths = compute_pixel_paths(
                 self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
                 self.paths_per_technique, max_pairs=self.max_pairs,
-                can_sample=can_sample_scene(self.scene, self.length))
+                can_sample=can_sample_scene(self.scene, self.length),
+                escalate=not self.quick_paths)
         return self._pixel_paths
+
+    @property
+    def has_pixel_paths(self) -> bool:
+        """Whether the selected pixel's paths are sampled (else the next look samples them)."""
+        return self._pixel_paths is not None
+
+    @property
+    def pixel_paths_complete(self) -> bool:
+        return self._pixel_paths is not None and self._pixel_paths.complete
+
+    def complete_pixel_paths(self) -> PixelPaths:
+        """The whole search for the selected pixel's paths, the larger batch included."""
+        quick, self.quick_paths = self.quick_paths, False
+        try:
+            return self.pixel_paths       # a partial search is drawn again, whole
+        finally:
+            self.quick_paths = quick
 
     def visible_paths(self) -> list[SamplePath]:
         """The paths to draw: those of the chosen technique, or the first of each."""

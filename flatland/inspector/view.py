@@ -37,7 +37,7 @@ import math
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import patheffects
-from matplotlib.colors import PowerNorm
+from matplotlib.colors import Normalize, PowerNorm
 from matplotlib.lines import Line2D
 from matplotlib.patches import Polygon, Rectangle
 
@@ -47,6 +47,7 @@ from ..figures.page import BACKGROUND, INK, MUTED
 from ..technique import Technique, vertex_name
 from .layout import compute_layout
 from .state import InspectorState
+from .text import cache_glyphs
 
 
 #: a technique that misses path classes of the selected pixel (its row in the pixel table)
@@ -76,6 +77,10 @@ BG, FG, GREY = _rgb(BACKGROUND), _rgb(INK), _rgb(MUTED)
 WARM, COOL, DARK = _rgb(LIGHT_PATH), _rgb(CAMERA_PATH), _rgb(CONNECTION)
 ACCENT = (0.85, 0.1, 0.45)          # the selected pixel, everywhere
 SHARE_CMAP = "viridis"
+#: (colour map, norm) of the radiance strips (sRGB-like γ, white = the exposure) and of
+#: the share strips
+STRIP_COLOURS = ((plt.get_cmap("gray"), PowerNorm(1 / 2.2, vmin=0, vmax=1, clip=True)),
+                 (plt.get_cmap(SHARE_CMAP), Normalize(vmin=0, vmax=1)))
 MONO = "DejaVu Sans Mono"
 
 #: the keys and the mouse, as the help panel lists them (the keys are the app's)
@@ -141,12 +146,14 @@ class InspectorView:
         self.table_rows: list[dict] = []
         self.estimate_rows: list[dict] = []
         self.strip_rows: list[dict] = []
-        self.strip_images: dict = {}
+        self.strip_values: dict = {}     # (kind, s) → the values a strip shows, per pixel
+        self.strip_image = None
         self._strip_key = None
         self._strip_artists: list = []
         self._row_labels: list = []
         self._tables_key = None
         self.backdrop = None
+        self._glyph_key = None
         self._draw_static_scene()
         self._draw_help()
         self._make_cone()
@@ -352,10 +359,10 @@ class InspectorView:
                 connection=ax.plot([], [], ls=(0, (4, 3)), color=DARK)[0]))
         return self._path_pool[i]
 
-    def _update_paths(self):
+    def _update_paths(self, show: bool = True):
         st = self.state
-        sel = st.selected_path
-        paths = st.visible_paths()
+        sel = st.selected_path if show else None
+        paths = st.visible_paths() if show else []
         self.path_artists = []
         for i, p in enumerate(paths):
             slot = self._path_slot(i)
@@ -426,7 +433,7 @@ class InspectorView:
         for child in list(ax.child_axes):
             child.remove()
         self._strip_artists, self._row_labels = [], []
-        self.strip_rows, self.strip_images = [], {}
+        self.strip_rows, self.strip_values = [], {}
         k, P, fs = im.length, len(im.image), self.layout.font
         self.strip_rows.append(dict(kind="image", s=None, y0=0.06, y1=0.86))
         for i, s in enumerate(im.s):
@@ -458,9 +465,8 @@ class InspectorView:
                         va="center", ha="right"))
             add(ax.text(-0.006, y + 0.32, "f/p", transform=tr, fontsize=0.7 * fs, color=GREY,
                         va="center", ha="right"))
-        norm = PowerNorm(1 / 2.2, vmin=0, vmax=1, clip=True)
+        self._strip_rows_of = {}
         for row in self.strip_rows:
-            extent = (0, P, row["y1"], row["y0"])
             s = row["s"]
             if row["kind"] != "image" and not im.can_sample[list(im.s).index(s)]:
                 self._strip_artists.append(ax.add_patch(Rectangle(
@@ -473,14 +479,15 @@ class InspectorView:
                         ha="center", va="center", fontsize=0.9 * fs, color=GREY, zorder=2,
                         path_effects=_halo(3)))
                 continue
-            if row["kind"] == "share":
-                img = ax.imshow(np.zeros((1, P)), cmap=SHARE_CMAP, vmin=0, vmax=1, extent=extent,
-                                aspect="auto", interpolation="nearest", zorder=1)
-            else:
-                img = ax.imshow(np.zeros((1, P)), cmap="gray", norm=norm, extent=extent,
-                                aspect="auto", interpolation="nearest", zorder=1)
-            self.strip_images[(row["kind"], s)] = img
-            self._strip_artists.append(img)
+            # the strip's rows of the one image of every strip (its edges are multiples
+            # of 1 / STRIP_ROWS of a group)
+            self._strip_rows_of[(row["kind"], s)] = slice(round(row["y0"] * self.STRIP_ROWS),
+                                                          round(row["y1"] * self.STRIP_ROWS))
+        # one image for all the strips (transparent between them): one resampling per draw
+        self.strip_image = ax.imshow(np.zeros((n_groups * self.STRIP_ROWS, P, 4), np.uint8),
+                                     extent=(0, P, n_groups, 0), aspect="auto",
+                                     interpolation="nearest", zorder=1)
+        self._strip_artists.append(self.strip_image)
         # the selected pixel, the selected technique, a legend for the share colours
         bottom = n_groups - 0.04
         self._pixel_box = ax.add_patch(Rectangle((0, 0.0), 1, bottom, fill=False,
@@ -526,13 +533,19 @@ class InspectorView:
         w = self.white if self.white > 0 else 1.0
         shares = im.shares
         index = {int(s): i for i, s in enumerate(im.s)}
-        for (kind, s), img in self.strip_images.items():
+        rgba = np.zeros(self.strip_image.get_array().shape, np.uint8)
+        self.strip_values = {}
+        for (kind, s), rows in self._strip_rows_of.items():
             if kind == "image":
-                img.set_data(im.image[None, :] / w)
+                v = im.image / w
             elif kind == "unweighted":
-                img.set_data(im.unweighted[index[s]][None, :] / w)
+                v = im.unweighted[index[s]] / w
             else:
-                img.set_data(shares[index[s]][None, :])
+                v = shares[index[s]]
+            self.strip_values[(kind, s)] = v
+            cmap, norm = STRIP_COLOURS[kind == "share"]
+            rgba[rows] = cmap(norm(v), bytes=True)[None]
+        self.strip_image.set_data(rgba)
         j = self.state.pixel
         self._pixel_box.set_x(j)
         self._pixel_mark.set_xdata([j + 0.5])
@@ -583,20 +596,28 @@ class InspectorView:
             self._bars.append((bg, bar, bar_w))
         self._tables_key = (self._layout_key, S)
 
-    def _set_line(self, lines, i, text, y=None, **kw):
+    def _set_line(self, lines, i, text, y=None, color=FG, weight="normal", family=None,
+                  fontsize=None):
+        """Line i's text and style, each set only when it changed (Artist.set costs)."""
         t = lines[i]
-        kw.setdefault("color", FG)
-        kw.setdefault("weight", "normal")
-        t.set(text=text, **kw)
-        if y is not None:
+        t.set_text(text)
+        if t.get_color() != color:
+            t.set_color(color)
+        if t.get_fontweight() != weight:
+            t.set_fontweight(weight)
+        if family is not None and t.get_fontfamily() != [family]:
+            t.set_fontfamily(family)
+        if fontsize is not None and t.get_fontsize() != fontsize:
+            t.set_fontsize(fontsize)
+        if y is not None and t.get_position()[1] != y:
             t.set_y(y)
         return t
 
-    def _update_tables(self, im):
+    def _update_tables(self, im, paths: bool = True):
         if self._tables_key != (self._layout_key, self.n_rows):
             self._make_tables()
         self._pixel_table(im)
-        self._path_table()
+        self._path_table(paths)
 
     def _pixel_table(self, im):
         """The selected pixel: every technique's estimate of it and its share."""
@@ -646,7 +667,7 @@ class InspectorView:
                        y=1 - (5.35 + S) * line, color=GREY, family="DejaVu Sans",
                        fontsize=0.85 * self.layout.font)
 
-    def _path_table(self):
+    def _path_table(self, show: bool = True):
         """The selected path: its pdf under every technique, the sample counts and its weights."""
         st = self.state
         k, j, S = st.length, st.pixel, st.length + 2
@@ -656,8 +677,12 @@ class InspectorView:
         for bg, bar, _ in self._bars:
             bg.set_visible(False)
             bar.set_visible(False)
-        p = st.selected_path
         self.table_rows = []
+        if not show:
+            self._set_line(lines, 0, "sampling paths …", y=1.0, weight="bold")
+            self._set_line(lines, 1, f"through pixel {j}, after the image", y=1 - line, color=GREY)
+            return
+        p = st.selected_path
         if p is None:
             which = "no technique" if st.technique is None else f"technique s={st.technique}: no"
             self._set_line(lines, 0, "no sample path", y=1.0, weight="bold")
@@ -725,9 +750,14 @@ class InspectorView:
             f"{Technique(st.length, st.technique).name}"
         self.title.set_text(f"{st.scene.name} · length k = {st.length} · {tech}")
         state = "refining…" if not st.done else "done"
+        if st.has_pixel_paths and not st.pixel_paths_complete:
+            state += " · more sub-path pairs…"      # the larger batch, at the next tick
         self.status.set_text(f"{im.spp} spp in {len(st.passes)} passes, {im.seconds:.2f} s · {state}")
 
     # --- what changes between two draws ---------------------------------------------------
+
+    #: image rows per strip group (a strip's edges are multiples of 1 / STRIP_ROWS)
+    STRIP_ROWS = 50
 
     #: the groups of dynamic artists, each redrawn over its own region (see group_region)
     GROUPS = ("header", "scene", "strips", "pixel_table", "path_table")
@@ -738,9 +768,9 @@ class InspectorView:
         scene = [self.cone, self.cone_edges] + list(self._light_extra) + list(self._labels)
         for slot in self._path_pool:
             scene += list(slot.values())
-        strips = list(self.strip_images.values())
+        strips = []
         if self._strip_key is not None:
-            strips += [self._pixel_box, self._pixel_mark, self._tech_box, self._exposure_text]
+            strips += [self.strip_image, self._pixel_box, self._pixel_mark, self._tech_box, self._exposure_text]
         est, path = [], []
         if self._tables_key is not None:
             est = list(self._est_lines)
@@ -833,16 +863,25 @@ class InspectorView:
 
     # --- everything ---------------------------------------------------------------------------
 
-    def update(self):
-        """Make every artist show the state (the canvas is not drawn: see :meth:`redraw`)."""
+    def update(self, paths: bool = True):
+        """Make every artist show the state (the canvas is not drawn: see :meth:`redraw`).
+
+        ``paths=False``: if the pixel's paths are not sampled yet (a change dropped them),
+        leave them out instead of sampling them now (the app shows a new image first).
+        """
         self.apply_layout()
         im = self.state.images()
+        show = paths or self.state.has_pixel_paths
         self._update_strips(im)
         self._update_cone()
         self._update_lights()
-        self._update_paths()
-        self._update_tables(im)
+        self._update_paths(show)
+        self._update_tables(im, show)
         self._update_title(im)
+        key = (self.layout_revision(), len(self._labels))
+        if key != self._glyph_key:      # texts were made: draw them from cached glyphs too
+            cache_glyphs(self.fig)
+            self._glyph_key = key
 
     def redraw(self):
         """:meth:`update`, then ask the canvas to draw when it is idle."""
