@@ -117,7 +117,7 @@ class Inspector:
         self.blits = 0                  # of which blits of the dynamic artists only
         #: the latest completed draws: (perf_counter, spp shown, render revision, paths shown)
         self.draw_log = deque(maxlen=64)
-        self._shown = None              # what the requested draw shows (for draw_log)
+        self._picture = None             # what the requested draw shows (for draw_log)
         self._picture_revision = None   # the render revision the latest picture showed
         # Agg canvases (Tk, Qt, Agg itself) blit; ipympl's cannot (it sends whole PNG diffs);
         # blit=False draws the whole figure every time, as under ipympl (for the benchmark)
@@ -258,7 +258,7 @@ class Inspector:
         self._sync_widgets()
         self._dirty = False
         self._picture_revision = st.revision
-        self._shown = (st.rendered_spp, st.revision, st.has_pixel_paths)
+        self._picture = (st.rendered_spp, st.revision, st.has_pixel_paths)
         self._request_draw(groups)
 
     def _drawn(self):
@@ -267,8 +267,8 @@ class Inspector:
             self.draw_seconds = now - self._draw_requested
         self._draw_requested = None
         self.draws += 1
-        if self._shown is not None:
-            self.draw_log.append((now, *self._shown))
+        if self._picture is not None:
+            self.draw_log.append((now, *self._picture))
 
     def _request_draw(self, groups=None):
         """Blit the changed artists over the cached background if the canvas can and nothing
