@@ -135,3 +135,20 @@ def test_a_click_that_needs_the_larger_batch_draws_twice_and_ends_like_the_whole
             [ps[0].index for s, ps in sorted(whole.paths.items()) if ps]
     finally:
         ins.close()
+
+
+def test_in_a_notebook_inspect_displays_the_inspector_once(monkeypatch):
+    import IPython.display
+
+    import flatland
+    from flatland.inspector import app
+    shown = []
+    monkeypatch.setattr(app, "in_notebook", lambda: True)
+    monkeypatch.setattr(IPython.display, "display", lambda obj: shown.append(obj))
+    ins = flatland.inspect(load_scene("cornell").with_camera(pixels=32), length=2, spp=2)
+    try:
+        ins.redraw()                     # drawing again does not display again
+        ins.show()
+        assert len(shown) == 1 and shown[0] is ins.fig.canvas
+    finally:
+        ins.close()
