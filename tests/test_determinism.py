@@ -88,3 +88,24 @@ print("stopped")
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and "stopped" in out.stdout, out.stderr[-2000:]
+
+
+def test_vcm_same_seed_same_bits_any_thread_count():
+    """VCM's chunks of iterations are taken by whichever thread is free; their sums are
+    added in chunk order, so the thread count changes no bit (a progressive radius too)."""
+    from flatland.integrators.vcm import render_vcm_lengths
+    keys = ("merge_unweighted", "merge_weighted", "merge_weighted_stderr", "image", "image_stderr",
+            "weighted")
+
+    def images(threads):
+        old = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            rs = render_vcm_lengths(SCENE, 2, 4, spp=20, seed=7, radius=0.05, alpha=0.8)
+        finally:
+            numba.set_num_threads(old)
+        return np.concatenate([np.asarray(getattr(r, key)).ravel() for r in rs.lengths for key in keys])
+
+    one = images(1)
+    assert one.tobytes() == images(numba.config.NUMBA_NUM_THREADS).tobytes()
+    assert one.any()

@@ -40,16 +40,15 @@ FURNACE = Scene(camera=Camera(position=(0.1, -0.3), look_at=(0.4, 1.0), fov=100,
 
 
 def test_vcm_connections_are_bpts():
-    """Same seed, same sub-paths: every connection's unweighted estimate as in BPT (the
-    per-pixel ones bit for bit; the splatted ones summed in another order)."""
+    """Same seed, same sub-paths: every connection's unweighted estimate as in BPT, the
+    same values summed in another order (VCM adds its chunks of iterations in chunk order),
+    so equal to the rounding of the sums."""
     scene = load_scene("cornell").with_camera(pixels=16)
     v = render_vcm(scene, 3, spp=40, seed=5, radius=0.05)
     b = render_techniques(scene, 3, spp=40, seed=5)
     for s in range(5):
-        if b.t[s] >= 2:
-            assert np.array_equal(v.unweighted[s], b.unweighted[s]), s
-        else:
-            assert np.allclose(v.unweighted[s], b.unweighted[s], rtol=1e-12, atol=1e-15), s
+        assert np.allclose(v.unweighted[s], b.unweighted[s], rtol=1e-12, atol=1e-15), s
+        assert v.unweighted[s].any() == b.unweighted[s].any(), s
     assert v.merge_unweighted.any() and v.merge_weighted.any()
 
 
@@ -173,7 +172,7 @@ def test_bias_shrinks_as_r_squared():
     scene = ref_scenes.point_light_floor(pixels=48)
     ref, _ = quadrature_image_with_error(scene, 2, unsampleable=False)
     bias = {}
-    for r, spp in ((0.3, 16000), (0.6, 6000)):
+    for r, spp in ((0.3, 48000), (0.6, 6000)):   # enough that the noise is well below the bias
         m = render_vcm(scene, 2, spp=spp, seed=21, radius=r, merge_only=True)
         d, e = m.merge_unweighted[0] - ref, m.merge_unweighted_stderr[0]
         b2 = np.mean(d ** 2 - e ** 2)

@@ -98,6 +98,9 @@ FIGURES: list[FigureModule] = [
     FigureModule("mlt", "flatland.figures.mlt", "write", "Metropolis light transport",
                  "Global path sampling explores a path once it has one; the first path still "
                  "comes from local path sampling."),
+    FigureModule("vcm", "flatland.figures.vcm", "write", "Vertex connection and merging",
+                 "The way out of the pool: merging, a biased but consistent technique, combined with "
+                 "the connections by MIS."),
 ]
 
 #: one paragraph per file: the course point the figure makes (for the gallery)
@@ -165,6 +168,25 @@ CAPTIONS = {
         "**MIS weights of a path.** How the weights of the techniques change along a family of paths; "
         "a short connection edge gets a low weight in the techniques that connect along it: the "
         "singularity is cancelled (slide 16).",
+    "vcm_pool.png":
+        "**VCM fixes the pool.** The pool under a point light, seen by a pinhole: bidirectional path "
+        "tracing is exactly zero on the caustic pixels (every connection of L S D S E touches a delta "
+        "vertex, and neither end can be hit), while VCM — BPT's connections and merging at every "
+        "smooth vertex under one MIS — converges there to an independent reference: a round lamp of "
+        "radius a and radiance Le has the intensity 2a·Le in every direction, like the point light, "
+        "and s = 0 samples its caustic. Below, VCM technique by technique: merging at the bottom "
+        "vertex x₂ carries the caustic alone (course: \"nearly there\", vertex connection and merging).",
+    "vcm_radius.png":
+        "**The radius is a speed-for-accuracy knob.** Merging alone on a floor under a point light, "
+        "whose image is known in closed form: the squared bias grows like r⁴ (bias ∝ r²) and agrees "
+        "with the exact image blurred by the 1D box of half-width r (the merging \"area\" of the plane "
+        "is the length 2r); the variance per iteration falls like 1/r (in 3D, 1/r²); at the same work "
+        "the error is smallest in between.",
+    "vcm_time.png":
+        "**Error against time in the pool with its small lamp.** BPT samples the caustic only by s = 0 "
+        "(a camera path that hits the small lamp); VCM at a fixed radius converges faster but to a "
+        "blurred caustic, its error flattening at its bias; progressive VCM shrinks the radius by the "
+        "2D rule r_{n+1} = r_n (n + α)/(n + 1) and keeps converging.",
 }
 
 

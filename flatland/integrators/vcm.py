@@ -25,8 +25,9 @@ from ..technique import Technique, merge_scene_obstacles, merging_techniques, sc
 from .bpt import (PASS_BUDGET, BPTImages, TechniqueImages, check_settings, heuristic_code,
                   mean_and_stderr)
 
-#: chunks of pixels per iteration (fixed, so that sums do not depend on the thread count)
-MAX_CHUNKS = 32
+#: chunks of iterations per pass, each run by one thread (fixed, so that sums do not
+#: depend on the thread count; each holds its own sub-paths, grid and sums)
+MAX_CHUNKS = 8
 #: the smallest radius, relative to the scene's size (below it, cell indices of the grid
 #: would lose their meaning in float64)
 MIN_RELATIVE_RADIUS = 1e-9
@@ -123,17 +124,14 @@ def check_merge_settings(radius, alpha, scene_size: float):
 def run_vcm_passes(sd, kmin, kmax, spp, seed, heuristic, beta, radius, alpha, enabled, merging,
                    progress=False, interruptible=False):
     """Run kernels/vcm.py's iterations in fixed passes; returns ((conn, merge, image), done)."""
-    from ..kernels.merging import grid_buffers
     from ..kernels.vcm import vcm_pass
 
     P = int(sd.cam_pixels)
     Kn = kmax - kmin + 1
     S = kmax + 2
-    n_chunks = min(P, MAX_CHUNKS)
     per_pass = max(1, min(spp, PASS_BUDGET // P))
     passes = [(o, min(per_pass, spp - o)) for o in range(0, spp, per_pass)]
     radii = radius_schedule(radius, alpha, spp)
-    start, items, buckets = grid_buffers(P * (kmax + 1))
     bar = None
     if progress and len(passes) > 1:
         from tqdm import tqdm
@@ -145,11 +143,12 @@ def run_vcm_passes(sd, kmin, kmax, spp, seed, heuristic, beta, radius, alpha, en
     try:
         for offset, n in passes:
             part = (np.zeros_like(conn), np.zeros_like(merge), np.zeros_like(image))
+            n_chunks = min(n, MAX_CHUNKS)
             bad = np.zeros(n_chunks, dtype=np.int64)
             vcm_pass(sd, int(kmin), int(kmax), int(n), int(offset), int(seed), int(heuristic),
                      float(beta), np.ascontiguousarray(radii[offset:offset + n]),
                      np.ascontiguousarray(enabled, dtype=np.bool_), bool(merging), int(n_chunks),
-                     start, items, buckets, *part, bad)
+                     *part, bad)
             if bad.sum():
                 raise RuntimeError(f"internal error: {int(bad.sum())} non-finite or misplaced "
                                    "estimates; please report the scene and settings")

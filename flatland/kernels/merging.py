@@ -57,7 +57,8 @@ def _bucket(cx, cy, mask):
     return ((cx * _HX) ^ (cy * _HY)) & mask
 
 
-def grid_buffers(n_max: int):
+@numba.njit(cache=True)
+def grid_arrays(n_max):
     """Work arrays of a grid of at most ``n_max`` vertices: (start [T+1], items [n_max],
     buckets [n_max]) with T the power of two ≥ n_max."""
     T = 1
@@ -95,7 +96,8 @@ def build_grid(LF, LI, nL, r, start, items, buckets):
         start[b + 1] += start[b]
     # counting sort, stable: a second array would be a copy; ids go to their bucket in order
     order = np.empty(n, dtype=np.int64)
-    fill = start[:T].copy()
+    fill = np.empty(T, dtype=np.int64)   # not start[:T].copy(): start may be a borrowed view
+    fill[:] = start[:T]
     for q in range(n):
         order[fill[buckets[q]]] = items[q]
         fill[buckets[q]] += 1
