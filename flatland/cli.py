@@ -142,6 +142,9 @@ def _parser() -> argparse.ArgumentParser:
                         "that a preview never overwrites the gallery)")
     g.add_argument("--quick", action="store_true", help="small sample counts (under 2 minutes)")
     g.add_argument("--seed", type=int, default=0, help="random seed, default 0")
+    g.add_argument("--only", default=None, metavar="NAMES",
+                   help="only these figure modules (comma-separated, e.g. vcm,sds); the gallery "
+                        "keeps the other modules' figures and entries")
 
     v = sub.add_parser("view", help="the plane lit: the fluence of the whole plane (or the "
                        "camera's importance), from light paths rasterized along every ray")

@@ -56,3 +56,31 @@ def test_ctrl_c_on_a_first_run_lists_the_missing_modules(tmp_path, monkeypatch):
     assert index["interrupted"] == ["a"] and "b" in index["skipped"]
     assert not (tmp_path / "b.png").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["README.md", "a.png", "index.json"]
+
+
+def test_only_rewrites_the_named_modules_and_keeps_the_others(tmp_path, monkeypatch):
+    monkeypatch.setattr(gallery, "FIGURES", [_module("a", _writes("a", "old a")),
+                                             _module("b", _writes("b", "old b"))])
+    gallery.write_all(tmp_path, progress=False)
+    monkeypatch.setattr(gallery, "FIGURES", [_module("a", _writes("a", "new a")),
+                                             _module("b", _writes("b", "new b"))])
+    args = SimpleNamespace(out=str(tmp_path), quick=False, seed=0, only="b")
+    assert gallery.run_cli(args) == 0
+    assert (tmp_path / "a.png").read_text() == "old a"
+    assert (tmp_path / "b.png").read_text() == "new b"
+    index = json.loads((tmp_path / "index.json").read_text())
+    assert sorted(index["figures"]) == ["a", "b"] and "interrupted" not in index
+    readme = (tmp_path / "README.md").read_text()
+    assert "a.png" in readme and "b.png" in readme
+
+
+def test_only_refuses_an_unknown_module_and_a_gallery_of_other_settings(tmp_path, monkeypatch):
+    import pytest
+    from flatland.errors import SceneError
+    monkeypatch.setattr(gallery, "FIGURES", [_module("a", _writes("a", "a"))])
+    gallery.write_all(tmp_path, progress=False, seed=3)
+    with pytest.raises(SceneError, match="no figure module 'z'"):
+        gallery.write_all(tmp_path, progress=False, seed=3, only=["z"])
+    with pytest.raises(SceneError, match="seed 3"):
+        gallery.write_all(tmp_path, progress=False, seed=0, only=["a"])
+    assert (tmp_path / "a.png").read_text() == "a"

@@ -26,15 +26,20 @@ def test_the_round_lamp_shows_its_mean_width_in_every_direction():
     assert vcm.round_lamp_intensity() == pytest.approx(vcm.LAMP_LE * width.mean(), rel=1e-4)
 
 
-def test_the_blurred_floor_at_zero_radius_is_the_quadrature():
-    scene = point_light_floor(pixels=32)
-    assert np.allclose(vcm.floor_blurred(scene, 0.0), quadrature_image(scene, 2), rtol=1e-6)
+@pytest.mark.parametrize("blocker", [False, True], ids=["floor", "shadow"])
+def test_the_blurred_floor_at_zero_radius_is_the_quadrature(blocker):
+    scene = point_light_floor(blocker=blocker, pixels=32)
+    exact = quadrature_image(scene, 2)
+    assert np.allclose(vcm.floor_blurred(scene, 0.0, n_u=4000), exact, rtol=2e-3, atol=1e-3 * exact.max())
+    # a vanishing box gives the same image as no box
+    assert np.allclose(vcm.floor_blurred(scene, 1e-7, n_u=4000), vcm.floor_blurred(scene, 0.0, n_u=4000),
+                       rtol=1e-6, atol=1e-9)
 
 
 def test_merging_on_the_floor_converges_to_the_blurred_image_and_its_variance_falls_like_1_over_r():
     """BPM at k = 2 (merging at x_1 alone: s = 0 cannot reach a point light): the mean image at
     each radius within 4σ of the closed form blurred by the box, and a variance ∝ 1/r."""
-    scene = point_light_floor(pixels=32)
+    scene = point_light_floor(blocker=True, pixels=32)
     exact = quadrature_image(scene, 2)
     var = []
     radii = (0.01, 0.04, 0.16)
@@ -50,6 +55,10 @@ def test_merging_on_the_floor_converges_to_the_blurred_image_and_its_variance_fa
     # by many standard errors at the peak
     peak = int(np.argmax(exact))
     assert vcm.floor_blurred(scene, 0.16)[peak] < exact[peak] * 0.97
+    # and pixel by pixel, at the largest radius, the render follows the blurred image (χ²)
+    z = (res.image - pred) / np.maximum(res.image_stderr, 1e-300)
+    lit = res.image_stderr > 0
+    assert np.sum(z[lit] ** 2) < lit.sum() + 5 * math.sqrt(2 * lit.sum()), np.sum(z[lit] ** 2)
 
 
 @pytest.mark.slow

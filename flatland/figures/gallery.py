@@ -195,6 +195,14 @@ def _module_doc(mod) -> str:
     return " ".join(doc.split())
 
 
+def _captions(fm: FigureModule, mod=None) -> dict:
+    """A module's captions (the shared ones, then its own) and its paragraph."""
+    if mod is None:
+        mod = _load(fm)[1]
+    return {**CAPTIONS, **(getattr(mod, "CAPTIONS", None) or {}),
+            "__doc__": (_module_doc(mod) if mod is not None else None) or fm.point}
+
+
 def _load(fm: FigureModule):
     """The write function of a figure module, or (None, reason) if it is not there."""
     try:
@@ -209,8 +217,10 @@ def _load(fm: FigureModule):
     return fn, mod, None
 
 
-def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: bool = True) -> dict:
-    """Run every figure module in order; write ``index.json`` and ``README.md``; return the index.
+def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: bool = True,
+              only: list[str] | None = None) -> dict:
+    """Run every figure module in order (or those named in ``only``, keeping the earlier
+    run's entries for the rest); write ``index.json`` and ``README.md``; return the index.
 
     The index is {"seed", "quick", "figures": {name: {"title", "files", "data"}},
     "skipped": {name: reason}}; file paths are relative to ``out_dir``.
@@ -220,12 +230,13 @@ def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: b
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise SceneError("--out", f"{str(out)!r} is a file; give a directory")
+    modules = FIGURES if only is None else _only(only, out, quick, seed)
     out.mkdir(parents=True, exist_ok=True)
     from tqdm import tqdm
 
     index = {"seed": int(seed), "quick": bool(quick), "figures": {}, "skipped": {}}
     docs, seconds = {}, {}
-    bar = tqdm(FIGURES, desc="figures", unit="module", disable=not progress, file=sys.stderr)
+    bar = tqdm(modules, desc="figures", unit="module", disable=not progress, file=sys.stderr)
     try:
         for fm in bar:
             bar.set_postfix_str(fm.name)
@@ -239,8 +250,9 @@ def write_all(out_dir="figures", quick: bool = False, seed: int = 0, progress: b
             seconds[fm.name] = time.perf_counter() - start
             index["figures"][fm.name] = {"title": fm.title, "files": files,
                                          "data": jsonable(result.get("data", {}))}
-            docs[fm.name] = {**CAPTIONS, **(getattr(mod, "CAPTIONS", None) or {}),
-                             **(result.get("captions") or {}), "__doc__": _module_doc(mod) or fm.point}
+            docs[fm.name] = _captions(fm, mod)
+        if only is not None:
+            _keep_earlier_entries(index, docs, out, interrupted=False)
     except KeyboardInterrupt:
         _keep_earlier_entries(index, docs, out)
     finally:
@@ -289,10 +301,31 @@ def _run_staged(fm: FigureModule, fn, out: Path, quick: bool, seed: int):
         shutil.rmtree(stage, ignore_errors=True)
 
 
-def _keep_earlier_entries(index: dict, docs: dict, out: Path):
-    """After Ctrl-C: mark the index interrupted, and keep the earlier run's entries (its
-    files are still in place) for the modules this run did not finish."""
-    index["interrupted"] = sorted(index["figures"])
+def _only(names: list[str], out: Path, quick: bool, seed: int) -> list[FigureModule]:
+    """The modules named (``--only``), checked against FIGURES and against the gallery they
+    join: its other figures must have been written with the same seed and sample counts."""
+    known = {fm.name: fm for fm in FIGURES}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SceneError("--only", f"no figure module {unknown[0]!r}; the modules are "
+                                   f"{', '.join(known)}")
+    try:
+        earlier = json.loads((out / "index.json").read_text())
+    except (OSError, ValueError):
+        earlier = None
+    if earlier is not None and (earlier.get("seed") != seed or bool(earlier.get("quick")) != quick):
+        raise SceneError("--only", f"{out / 'index.json'} was written with seed {earlier.get('seed')}"
+                                   f"{' and --quick' if earlier.get('quick') else ', full sample counts'}: "
+                                   "give the same --seed and --quick, or regenerate every module")
+    return [fm for fm in FIGURES if fm.name in names]
+
+
+def _keep_earlier_entries(index: dict, docs: dict, out: Path, interrupted: bool = True):
+    """Keep the earlier run's entries (its files are still in place) for the modules this
+    run did not write: after Ctrl-C (the index is then marked interrupted), or with
+    ``--only``."""
+    if interrupted:
+        index["interrupted"] = sorted(index["figures"])
     try:
         earlier = json.loads((out / "index.json").read_text())
     except (OSError, ValueError):
@@ -303,8 +336,8 @@ def _keep_earlier_entries(index: dict, docs: dict, out: Path):
         entry = (earlier.get("figures") or {}).get(fm.name)
         if entry is not None:
             index["figures"][fm.name] = entry
-            docs.setdefault(fm.name, {**CAPTIONS, "__doc__": fm.point})
-        else:
+            docs.setdefault(fm.name, _captions(fm))
+        elif interrupted:
             index["skipped"][fm.name] = "interrupted (Ctrl-C) before it was written"
 
 
@@ -335,7 +368,9 @@ def run_cli(args) -> int:
     """``flatland figures``: the command-line entry point (see flatland/cli.py)."""
     if args.out is None:
         args.out = "figures-quick" if args.quick else "figures"
-    index = write_all(args.out, quick=args.quick, seed=args.seed, progress=True)
+    names = getattr(args, "only", None)
+    only = None if names is None else [n.strip() for n in names.split(",") if n.strip()]
+    index = write_all(args.out, quick=args.quick, seed=args.seed, progress=True, only=only)
     if "interrupted" in index:
         done = index["interrupted"]
         print(f"flatland: interrupted; {len(done)} of {len(FIGURES)} figure modules written "

@@ -27,6 +27,7 @@ long reference for the RMSE is BPT (unbiased).
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -38,6 +39,7 @@ from ..reference.quadrature import quadrature_image
 from ..reference.scenes import point_light_floor
 from ..scene import Material, PointLight, Scene, Shape, load_scene
 from ..technique import Technique
+from .page import pyplot_figure
 from .sds import caustic_pixels, lamp_centre
 
 #: the caustic's path length, L S D S E
@@ -101,78 +103,130 @@ def pool_numbers(quick: bool = False, seed: int = 0, pixels: int = 128, radius: 
 
 # ------------------------------------------------------------------ the radius trade-off
 
+#: where the blocker of ``point_light_floor(blocker=True)`` casts its shadow (x) and sits
+SHADOW = (5.0 / 7.0, 9.0 / 7.0)
+BLOCKER_Y, BLOCKER_X = 0.3, (0.8, 1.2)
+
+
+def _floor_antiderivative(x, h):
+    """∫ h / ((x' − 1)² + h²) dx' = atan((x − 1)/h)."""
+    return np.arctan((x - 1.0) / h)
+
+
 def floor_blurred(scene: Scene, radius: float, n_u: int = 400) -> np.ndarray:
-    """The k = 2 image of ``point_light_floor`` that merging with radius r converges to:
-    L_o(x) = ρ/2 · I h / ((x − x_L)² + h²) averaged over |x' − x| < r (the 1D box),
-    (ρ/2) I [atan((x − x_L + r)/h) − atan((x − x_L − r)/h)] / (2r), then over each pixel
-    (n_u points per pixel in u = tan θ, the pixel's measure).  r = 0 gives the exact image."""
+    """The k = 2 image of ``point_light_floor`` (with or without its blocker) that merging
+    with radius r converges to, from the closed form: the floor's outgoing radiance
+    L_o(x) = ρ/2 · I h / ((x − x_L)² + h²), zero in the blocker's shadow, averaged over the
+    1D box |x' − x| < r,
+
+        L_r(x) = (ρ I / 2) / (2r) · Σ over the lit parts [a, b] of [x − r, x + r] of
+                 [atan((b − x_L)/h) − atan((a − x_L)/h)],
+
+    then over each pixel (n_u points per pixel in u = tan θ, the pixel's measure); a camera
+    ray that meets the black blocker first sees 0.  r = 0 gives the exact image."""
     cam = scene.camera
     light = scene.lights[0]
     lx, h = float(light.position[0]), float(light.position[1])
-    rho = next(m for m in scene.materials.values() if m.emission == 0 and m.albedo > 0).albedo
+    assert lx == 1.0, "the closed form below puts the light at x = 1"
+    rho = scene.materials["floor"].albedo
+    blocker = any(sh.name == "blocker" for sh in scene.shapes)
     c = np.asarray(cam.position, float)
     d, rt = np.asarray(cam.direction, float), np.asarray(cam.right, float)
     out = np.empty(cam.pixels)
     for j in range(cam.pixels):
         u = -cam.tan_half + (j + (np.arange(n_u) + 0.5) / n_u) * cam.pixel_width
         w = d[None, :] + u[:, None] * rt[None, :]
-        x = c[0] + (-c[1] / w[:, 1]) * w[:, 0] - lx
+        x = c[0] + (-c[1] / w[:, 1]) * w[:, 0]
         if radius == 0:
-            L = rho / 2 * light.intensity * h / (x * x + h * h)
+            L = rho / 2 * light.intensity * h / ((x - lx) ** 2 + h * h)
+            if blocker:
+                L[(x > SHADOW[0]) & (x < SHADOW[1])] = 0.0
         else:
-            L = rho / 2 * light.intensity * (np.arctan((x + radius) / h) - np.arctan((x - radius) / h)) / (2 * radius)
+            a, b = x - radius, x + radius
+            F = _floor_antiderivative(b, h) - _floor_antiderivative(a, h)
+            if blocker:   # minus the shadowed part of [a, b]
+                sa, sb = np.maximum(a, SHADOW[0]), np.minimum(b, SHADOW[1])
+                F = F - np.where(sb > sa, _floor_antiderivative(sb, h) - _floor_antiderivative(sa, h), 0.0)
+            L = rho / 2 * light.intensity * F / (2 * radius)
+        if blocker:       # the camera ray meets the blocker before the floor
+            xb = c[0] + ((BLOCKER_Y - c[1]) / w[:, 1]) * w[:, 0]
+            L = np.where((xb > BLOCKER_X[0]) & (xb < BLOCKER_X[1]), 0.0, L)
         out[j] = L.mean()
     return out
 
 
-RADII = (0.005, 0.01, 0.02, 0.04, 0.08, 0.16, 0.32)
+RADII = tuple(0.32 * 2.0 ** (-h / 2) for h in range(15))[::-1]   # 0.0025 … 0.32, steps of √2
+#: the budgets of the equal-time curves (CPU seconds)
+BUDGETS = (0.1, 1.0, 10.0, 100.0)
 
 
 def radius_numbers(quick: bool = False, seed: int = 0) -> dict:
-    """Merging alone (BPM) at k = 2 on the floor under a point light, for each radius:
-    squared bias (against the exact image), variance per iteration, time, and the
-    kernel's predicted mean (the blurred closed form)."""
-    scene = point_light_floor(pixels=32)
+    """Merging alone (BPM) at k = 2 on the floor under a point light with a blocker (a hard
+    shadow: the bias of a box blur is O(r) there, O(r²) elsewhere), for each radius: the
+    squared bias from the closed form, the variance of one iteration and the CPU time of
+    one iteration measured; their sum at equal time, bias² + variance · t / T, for each
+    budget T; and, at the middle budget, a render of that time per radius (its measured
+    error against the exact image)."""
+    scene = point_light_floor(blocker=True, pixels=64)
     exact = quadrature_image(scene, 2)
-    spp = 64 if quick else 512
+    spp = 48 if quick else 400
     rows = []
+    render_vcm(scene, 2, spp=2, seed=seed, radius=RADII[0], merge_only=True)     # compiled
     for r in RADII:
+        c0 = time.process_time()
         res = render_vcm(scene, 2, spp=spp, seed=seed, radius=r, merge_only=True)
-        img, err = res.image, res.image_stderr
+        cpu = (time.process_time() - c0) / spp
         pred = floor_blurred(scene, r)
-        rows.append(dict(radius=r, seconds=res.seconds, image=img, stderr=err, predicted=pred,
-                         bias2=float(np.mean((img - exact) ** 2 - err ** 2)),
-                         bias2_predicted=float(np.mean((pred - exact) ** 2)),
-                         variance=float(np.mean(err ** 2) * spp),
-                         chi2_vs_predicted=float(np.sum(((img - pred) / err) ** 2)),
-                         dof=int(scene.camera.pixels)))
-    return dict(scene=scene, exact=exact, spp=spp, rows=rows)
+        rows.append(dict(radius=r, cpu_per_iteration=cpu, image=res.image, stderr=res.image_stderr,
+                         predicted=pred, bias2=float(np.mean((pred - exact) ** 2)),
+                         variance=float(np.mean(res.image_stderr ** 2) * spp),
+                         z_vs_predicted=float((res.image - pred).mean()
+                                              / (math.sqrt((res.image_stderr ** 2).sum()) / len(pred)))))
+    budget = BUDGETS[0] if quick else BUDGETS[1]
+    for row in rows:
+        n = max(2, int(round(budget / row["cpu_per_iteration"])))
+        c0 = time.process_time()
+        res = render_vcm(scene, 2, spp=n, seed=seed + 1, radius=row["radius"], merge_only=True)
+        row["equal_time"] = dict(spp=n, cpu=time.process_time() - c0,
+                                 rmse=float(np.sqrt(np.mean((res.image - exact) ** 2))))
+    for row in rows:
+        row["mse_at"] = {T: row["bias2"] + row["variance"] * row["cpu_per_iteration"] / T for T in BUDGETS}
+    return dict(scene=scene, exact=exact, spp=spp, rows=rows, budget=budget)
 
 
 # ------------------------------------------------------------------ RMSE against time
 
 def time_numbers(quick: bool = False, seed: int = 0, pixels: int = 64) -> dict:
-    """RMSE of the caustic pixels of the pool (its own small lamp) against time: BPT, VCM
-    with a fixed radius and progressive VCM, each at doubling sample counts (independent
-    seeds), against a long BPT reference (its own variance subtracted)."""
+    """RMSE of the caustic pixels of the pool (its own small lamp) against CPU time: BPT,
+    VCM with a fixed radius and progressive VCM, each at doubling budgets (the sample
+    count for a budget from a timed pilot; independent seeds), against a long BPT
+    reference (unbiased); the reference's own RMS standard error is the floor below which
+    a measured RMSE means nothing."""
     pool = load_scene("pool").with_camera(pixels=pixels)
     caustic = caustic_pixels(pool)["caustic"]
-    ref = render_techniques(pool, K, spp=2048 if quick else 32768, seed=seed + 99)
-    counts = (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128, 256, 512)
+    ref = render_techniques(pool, K, spp=2048 if quick else 65536, seed=seed + 99)
+    budgets = (0.05, 0.1, 0.2, 0.4) if quick else (0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 6.4)
     methods = {"BPT": lambda n, s: render_techniques(pool, K, spp=n, seed=s),
                "VCM, r = 0.004": lambda n, s: render_vcm(pool, K, spp=n, seed=s, radius=0.004),
                "progressive VCM, r₁ = 0.02, α = 0.8": lambda n, s: render_vcm(pool, K, spp=n, seed=s,
                                                                              radius=0.02, alpha=0.8)}
     out = {}
     for name, run in methods.items():
-        run(2, seed)                               # compiled and warm before timing
+        run(2, seed)                                           # compiled and warm
+        c0 = time.process_time()
+        run(32, seed + 1)
+        per_spp = (time.process_time() - c0) / 32
         pts = []
-        for n in counts:
-            res = run(n, seed + n)
-            d2 = (res.image[caustic] - ref.image[caustic]) ** 2 - ref.image_stderr[caustic] ** 2
-            pts.append((res.seconds, n, float(math.sqrt(max(d2.mean(), 0.0)))))
+        for i, T in enumerate(budgets):
+            n = max(1, int(round(T / per_spp)))
+            c0 = time.process_time()
+            res = run(n, seed + 2 + i)
+            cpu = time.process_time() - c0
+            d2 = (res.image[caustic] - ref.image[caustic]) ** 2
+            pts.append((cpu, n, float(math.sqrt(d2.mean()))))
         out[name] = pts
-    return dict(pool=pool, caustic=caustic, reference=ref, runs=out)
+    floor = float(math.sqrt(np.mean(ref.image_stderr[caustic] ** 2)))
+    return dict(pool=pool, caustic=caustic, reference=ref, runs=out, reference_error=floor)
 
 
 # ------------------------------------------------------------------ drawing
@@ -182,7 +236,8 @@ def _draw_pool(nums, path):
     pool, caustic, bpt, vcm, ref = (nums[k] for k in ("pool", "caustic", "bpt", "vcm", "ref"))
     d = nums["data"]
     px = np.arange(pool.camera.pixels)
-    fig, axes = plt.subplots(2, 1, figsize=(11, 7.4), sharex=True)
+    fig = pyplot_figure((11, 7.4))
+    axes = fig.subplots(2, 1, sharex=True)
     top = 1.15 * max(ref.image.max(), vcm.image.max())
     for ax in axes:
         ax.fill_between(px, 0, top, where=caustic, color="tab:cyan", alpha=0.15, step="mid", lw=0,
@@ -229,29 +284,43 @@ def _draw_radius(nums, path):
     rows = nums["rows"]
     r = np.array([x["radius"] for x in rows])
     b2 = np.array([x["bias2"] for x in rows])
-    b2p = np.array([x["bias2_predicted"] for x in rows])
     var = np.array([x["variance"] for x in rows])
-    sec = np.array([x["seconds"] for x in rows])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    cpu = np.array([x["cpu_per_iteration"] for x in rows])
+    fig = pyplot_figure((15, 4.3))
+    axes = fig.subplots(1, 3)
     ax = axes[0]
-    ax.loglog(r, np.maximum(b2, 1e-12), "o", label="bias², measured (noise subtracted)")
-    ax.loglog(r, b2p, "k-", lw=1, label="bias², predicted (the exact image blurred by the box)")
-    ax.loglog(r, var, "s", label="variance per iteration, measured")
-    ax.loglog(r, var[0] * r[0] / r, "k:", lw=1, label="∝ 1/r")
-    ax.loglog(r, b2p[-2] * (r / r[-2]) ** 4, "k--", lw=0.8, label="∝ r⁴ (bias ∝ r²)")
+    ax.loglog(r, b2, "o-", color="tab:red", label="bias² (exact: the closed form blurred by the box)")
+    ax.loglog(r, var, "s-", color="tab:blue", label="variance of one iteration (measured)")
+    ax.loglog(r, var[0] * r[0] / r, ":", color="tab:blue", lw=1, label="∝ 1/r (the 2D kernel's 1/(2r))")
     ax.set_xlabel("merging radius r")
-    ax.set_title(f"Merging alone, k = 2, floor under a point light ({nums['spp']} iterations)", fontsize=10)
+    ax.set_title("Bias and variance against r (BPM, k = 2)", fontsize=10)
     ax.legend(fontsize=7)
     ax = axes[1]
-    mse = b2 + var / nums["spp"]
-    ax.loglog(r, np.sqrt(np.maximum(mse, 1e-24)), "o-", label=f"RMSE after {nums['spp']} iterations")
-    ax2 = ax.twinx()
-    ax2.plot(r, sec, "x:", color="0.5", label="seconds")
-    ax2.set_ylim(0, 1.5 * sec.max())
-    ax2.set_ylabel("seconds (the same work at every r)")
+    for T, colour in zip(BUDGETS, ("tab:orange", "tab:green", "tab:purple", "tab:brown")):
+        mse = np.array([x["mse_at"][T] for x in rows])
+        ax.loglog(r, np.sqrt(mse), "-", color=colour, label=f"after {T:g} CPU s")
+        best = int(np.argmin(mse))
+        ax.plot(r[best], np.sqrt(mse[best]), "v", color=colour, ms=8)
+    et = np.array([x["equal_time"]["rmse"] for x in rows])
+    ax.loglog(r, et, "ko", mfc="none", label=f"measured, ≈ {nums['budget']:g} CPU s each")
     ax.set_xlabel("merging radius r")
-    ax.set_title("The speed-for-accuracy knob: a small r is noisy, a large one biased", fontsize=10)
-    ax.legend(fontsize=7, loc="upper center")
+    ax.set_title("The speed-for-accuracy knob: at equal time the best r shrinks as the budget grows",
+                 fontsize=9)
+    ax.set_ylabel("RMSE of the image")
+    ax.legend(fontsize=7, loc="lower right", title="predicted RMSE (▼ its best r)", title_fontsize=7)
+    ax = axes[2]
+    x = np.arange(len(nums["exact"]))
+    ax.step(x, nums["exact"], "k", where="mid", lw=1.4, label="exact (quadrature)")
+    for i, colour in ((2, "tab:blue"), (8, "tab:orange"), (14, "tab:red")):
+        ax.step(x, rows[i]["predicted"], where="mid", color=colour, lw=1,
+                label=f"what merging converges to, r = {rows[i]['radius']:g}")
+    ax.set_xlabel("pixel")
+    ax.set_ylabel("radiance, length 2")
+    ax.set_title("The blur: the shadow's edges and the peak under the light", fontsize=10)
+    ax.legend(fontsize=7)
+    fig.suptitle(f"Floor under a point light, with a blocker; {nums['spp']} iterations per radius measure "
+                 f"the variance and the time ({cpu.min() * 1e3:.2f}–{cpu.max() * 1e3:.2f} ms CPU per iteration)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100, facecolor="white")
     plt.close(fig)
@@ -259,12 +328,13 @@ def _draw_radius(nums, path):
 
 def _draw_time(nums, path):
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(figsize=(7, 4.4))
+    fig = pyplot_figure((7.5, 4.6))
+    ax = fig.subplots()
     for name, pts in nums["runs"].items():
-        t = [p[0] for p in pts]
-        e = [p[2] for p in pts]
-        ax.loglog(t, e, "o-", label=name)
-    ax.set_xlabel("seconds")
+        ax.loglog([p[0] for p in pts], [p[2] for p in pts], "o-", label=name)
+    ax.axhline(nums["reference_error"], color="0.5", ls=":", lw=1,
+               label="the reference's own error (RMS standard error)")
+    ax.set_xlabel("CPU seconds (all threads)")
     ax.set_ylabel("RMSE over the caustic pixels")
     ax.set_title("The pool with its small lamp: error against time", fontsize=10)
     ax.legend(fontsize=8)
@@ -287,9 +357,11 @@ def write(out_dir, quick: bool = False, seed: int = 0) -> dict:
     files.append(str(out / "vcm_radius.png"))
     data["radius"] = [{k: v for k, v in row.items() if k not in ("image", "stderr", "predicted")}
                       for row in rad["rows"]]
+    data["radius_budget"] = rad["budget"]
     tim = time_numbers(quick, seed)
     _draw_time(tim, out / "vcm_time.png")
     files.append(str(out / "vcm_time.png"))
-    data["time"] = {name: [dict(seconds=t, spp=n, rmse=e) for t, n, e in pts]
+    data["time"] = {name: [dict(cpu_seconds=t, spp=n, rmse=e) for t, n, e in pts]
                     for name, pts in tim["runs"].items()}
+    data["time_reference_error"] = tim["reference_error"]
     return {"files": files, "data": data}
