@@ -184,24 +184,17 @@ def test_bias_shrinks_as_r_squared():
 
 
 def _pool_with(light: str, a=0.01, le=50.0, n=64):
-    """The pool with its lamp (length 2a, radiance Le) replaced by a point light of the
-    same intensity, 2a·Le, or by a tiny round lamp of radiance Le whose mean width is 2a
-    (a regular n-gon: intensity 2a·Le in every direction, to 0.1 %)."""
-    from flatland import PointLight
-    base = load_scene("pool")
-    # the pool's own lamp goes: left in, it would light the point-light scene as well and
-    # sit unseen inside the round lamp of the other
-    shapes = [sh for sh in base.shapes if sh.name != "lamp"]
-    centre = np.array([0.15, 0.9])
-    if light == "point":
-        return Scene(camera=base.camera, materials=base.materials, shapes=shapes,
-                     lights=[PointLight(tuple(centre), intensity=2 * a * le)], name="pool, point light")
+    """The pool with its lamp replaced by a point light of intensity 2a·Le, or by a tiny
+    round lamp of radiance Le whose mean width is 2a (a regular n-gon: intensity 2a·Le
+    in every direction, to 0.1 %); the figures' scenes (figures/vcm.py)."""
+    from flatland.figures import vcm as figures
     R = a * np.pi / (n * np.sin(np.pi / n))   # mean width 2a = perimeter / π
-    phi = 2 * np.pi * np.arange(n) / n
-    lamp = Shape(points=(centre + R * np.stack([np.cos(phi), np.sin(phi)], 1)).tolist(), closed=True,
-                 materials="lamp", name="round lamp")   # counter-clockwise: the front faces out
-    mats = dict(base.materials, lamp=Material("lamp", albedo=0.0, emission=le, emission_side="front"))
-    return Scene(camera=base.camera, materials=mats, shapes=shapes + [lamp], name="pool, round lamp")
+    pool = load_scene("pool")
+    if light == "point":
+        return figures.point_pool(pool, 2 * a * le)
+    lamp = figures.round_lamp(pool, R, le, n)
+    assert figures.round_lamp_intensity(R, le, n) == pytest.approx(2 * a * le, rel=1e-12)
+    return lamp
 
 
 @pytest.mark.slow

@@ -177,16 +177,24 @@ CAPTIONS = {
         "and s = 0 samples its caustic. Below, VCM technique by technique: merging at the bottom "
         "vertex x₂ carries the caustic alone (course: \"nearly there\", vertex connection and merging).",
     "vcm_radius.png":
-        "**The radius is a speed-for-accuracy knob.** Merging alone on a floor under a point light, "
-        "whose image is known in closed form: the squared bias grows like r⁴ (bias ∝ r²) and agrees "
-        "with the exact image blurred by the 1D box of half-width r (the merging \"area\" of the plane "
-        "is the length 2r); the variance per iteration falls like 1/r (in 3D, 1/r²); at the same work "
-        "the error is smallest in between.",
+        "**The radius is a speed-for-accuracy knob.** Merging alone (k = 2) on a floor under a point "
+        "light, with a blocker casting a hard shadow; its image is known in closed form. Left: the "
+        "squared bias is exact — the closed form blurred by the 1D box of half-width r (the merging "
+        "\"area\" of the plane is the length 2r), against the quadrature — and grows with r as the "
+        "blur reaches the shadow's edges and the peak; the variance of one iteration, measured, falls "
+        "like 1/r (in 3D, 1/r²). Middle: at equal CPU time the error bias² + variance · t / T has a "
+        "best radius, which shrinks as the budget T grows (predicted for four budgets from the "
+        "measured variance and time per iteration; the circles are renders of one budget, measured "
+        "against the exact image). Right: what merging converges to at three radii.",
     "vcm_time.png":
-        "**Error against time in the pool with its small lamp.** BPT samples the caustic only by s = 0 "
-        "(a camera path that hits the small lamp); VCM at a fixed radius converges faster but to a "
-        "blurred caustic, its error flattening at its bias; progressive VCM shrinks the radius by the "
-        "2D rule r_{n+1} = r_n (n + α)/(n + 1) and keeps converging.",
+        "**Error against time in the pool with its small lamp.** RMSE over the caustic pixels against "
+        "CPU time, each point an independent render whose sample count was set from a timed pilot. "
+        "BPT samples the caustic only by s = 0 (a camera path that happens to hit the small lamp); "
+        "VCM is several times more accurate at every time shown. Progressive VCM shrinks the radius "
+        "by the 2D rule r_{n+1} = r_n (n + α)/(n + 1), so its bias keeps falling, while a fixed "
+        "radius converges to a blurred caustic; at these times both are still above that bias, so "
+        "they agree. The reference is a long BPT render, whose own variance is subtracted; its "
+        "remaining error is the dotted floor, and a point whose error falls below it is left out.",
 }
 
 

@@ -200,11 +200,12 @@ def time_numbers(quick: bool = False, seed: int = 0, pixels: int = 64) -> dict:
     """RMSE of the caustic pixels of the pool (its own small lamp) against CPU time: BPT,
     VCM with a fixed radius and progressive VCM, each at doubling budgets (the sample
     count for a budget from a timed pilot; independent seeds), against a long BPT
-    reference (unbiased); the reference's own RMS standard error is the floor below which
-    a measured RMSE means nothing."""
+    reference (unbiased): the mean squared error less the reference's own variance (NaN
+    where that is not positive); the reference's RMS standard error is drawn as the floor
+    below which a measured RMSE means little."""
     pool = load_scene("pool").with_camera(pixels=pixels)
     caustic = caustic_pixels(pool)["caustic"]
-    ref = render_techniques(pool, K, spp=2048 if quick else 65536, seed=seed + 99)
+    ref = render_techniques(pool, K, spp=4096 if quick else 524288, seed=seed + 99)
     budgets = (0.05, 0.1, 0.2, 0.4) if quick else (0.1, 0.2, 0.4, 0.8, 1.6, 3.2, 6.4)
     methods = {"BPT": lambda n, s: render_techniques(pool, K, spp=n, seed=s),
                "VCM, r = 0.004": lambda n, s: render_vcm(pool, K, spp=n, seed=s, radius=0.004),
@@ -222,8 +223,9 @@ def time_numbers(quick: bool = False, seed: int = 0, pixels: int = 64) -> dict:
             c0 = time.process_time()
             res = run(n, seed + 2 + i)
             cpu = time.process_time() - c0
-            d2 = (res.image[caustic] - ref.image[caustic]) ** 2
-            pts.append((cpu, n, float(math.sqrt(d2.mean()))))
+            # the squared error against the reference, less the reference's own variance
+            d2 = (res.image[caustic] - ref.image[caustic]) ** 2 - ref.image_stderr[caustic] ** 2
+            pts.append((cpu, n, float(math.sqrt(d2.mean())) if d2.mean() > 0 else math.nan))
         out[name] = pts
     floor = float(math.sqrt(np.mean(ref.image_stderr[caustic] ** 2)))
     return dict(pool=pool, caustic=caustic, reference=ref, runs=out, reference_error=floor)
