@@ -139,7 +139,7 @@ def test_a_quick_gallery_never_overwrites_the_committed_one(monkeypatch, quick, 
     from flatland.figures import gallery
     seen = {}
 
-    def write_all(out, quick, seed, progress):
+    def write_all(out, quick, seed, progress, only=None):
         seen["out"] = out
         return {"figures": {}, "skipped": {}}
 
