@@ -58,8 +58,11 @@ with the same bookkeeping as the lengths: per technique Σ v, Σ v², Σ wv, Σ 
 and for the combined image per class a unit's own-pixel part A_c, its splats B_c
 and Σ A_c·B_c.  The sums live in pixel-major arrays, [P, classes, …], written by the
 chunk that owns the pixel; the class splats go through the chunks' buffers like the
-others.  Without a layout the arrays are empty and the branch is never taken: the
-render is the same, bit for bit.
+others.  Without a layout the argument is None, and every branch on ``cls_owned is
+not None`` is removed when numba compiles for it (it prunes branches on an argument
+that is None): a render without classes compiles none of the class code (some 1.5 s
+of a first run), and is the same, bit for bit; a render with classes compiles its
+own specialization of :func:`render_chunks` and :func:`merge_published`.
 
 Threads.  :func:`render_pass` runs :func:`render_chunks`, compiled ``nogil``, on
 ``numba.get_num_threads()`` Python threads at once; each takes the next chunk from a
@@ -227,7 +230,8 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
     moments (two batches joined: kernels/moments.py), and the path classes' splats.
 
     Holds the merge lock meanwhile; frees each merged chunk's buffer, cleared where
-    the chunk splatted.  A chunk published while another thread holds the lock is
+    the chunk splatted; ``cls``: the path classes' arrays, or None (see the module
+    docstring).  A chunk published while another thread holds the lock is
     merged by whoever holds it next: its own thread calls this right after publishing.
     """
     while _compare_exchange(sync, MERGE_LOCK, 0, 1) != 0:
@@ -274,7 +278,7 @@ def merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pix
                 pool_image[b, 1, kk, pix] = 0.0
                 last_i[kk, pix] = ng + uc
                 pool_last_i[b, kk, pix] = 0
-            if cls[2].shape[0] > 0:
+            if cls is not None:
                 # the path classes' splats (see _add_to_class), element by element: an
                 # array-valued assignment would compile numba's shape-mismatch message
                 # formatting (some 4 s of a first run) for an error that cannot happen
@@ -343,8 +347,8 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                   tech, own, cross, splat, image_splat, last_s, last_i, n_bad, cls_owned):
     """Render chunks until none is left (see :func:`render_pass` and the module docstring).
 
-    ``cls_owned``: the path-class layout and sums, empty without classes (see
-    :func:`pass_arguments`)."""
+    ``cls_owned``: the path-class layout and sums, None without classes (see
+    :func:`pass_arguments` and the module docstring)."""
     P = sd.cam_pixels
     n_chunks = published.shape[0]
     Kn = kmax - kmin + 1   # lengths kmin … kmax at kk = k − kmin; kk = Kn: all of them
@@ -371,15 +375,13 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     lists_owned = (np.zeros(2 * Kn, dtype=np.int64), np.zeros(2 * Kn),
                    np.zeros(2, dtype=np.int64), np.zeros(2))
     spl_pix, spl_val, len_pix, len_val = borrow(lists_owned)
-    cls = borrow(cls_owned)
-    cls_digit, cls_base, cls_off = cls[0], cls[1][0], cls[2]
-    classes = cls_off.shape[0] > 0
-    # a unit's own-pixel parts A_c and splats B_c per class slot (short lists)
-    cls_lists_owned = (np.zeros(Kn * S if classes else 0, dtype=np.int64),
-                       np.zeros(Kn * S if classes else 0),
-                       np.zeros(2 * Kn if classes else 0, dtype=np.int64),
-                       np.zeros(2 * Kn if classes else 0))
-    ca_slot, ca_val, cb_key, cb_val = borrow(cls_lists_owned)
+    if cls_owned is not None:
+        cls = borrow(cls_owned)
+        cls_digit, cls_base, cls_off = cls[0], cls[1][0], cls[2]
+        # a unit's own-pixel parts A_c and splats B_c per class slot (short lists)
+        cls_lists_owned = (np.zeros(Kn * S, dtype=np.int64), np.zeros(Kn * S),
+                           np.zeros(2 * Kn, dtype=np.int64), np.zeros(2 * Kn))
+        ca_slot, ca_val, cb_key, cb_val = borrow(cls_lists_owned)
     while True:
         b = _take_buffer(pool_free, sync)
         if b < 0:
@@ -442,7 +444,7 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                         if not math.isfinite(wv):
                             n_bad[c] += 1
                             continue
-                        if classes:
+                        if cls_owned is not None:
                             slot = cls_off[kk] + path_class(sdr, k, s, Li, Ci, cls_digit, cls_base)
                             n_ca, n_cb = _add_to_class(cls, j, b, slot, s, t, pix, splats(k, s),
                                                        v, wv, P, ca_slot, ca_val, n_ca,
@@ -490,7 +492,7 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
                     if pix == j:
                         b_own = spl_val[q]
                 _own_and_cross(acc_o, acc_x, Kn, r_i, r_i1, A[Kn], b_own)
-                if classes:
+                if cls_owned is not None:
                     _close_class_unit(cls, j, b, P, ca_slot, ca_val, n_ca, cb_key, cb_val, n_cb)
             # pixel j is this chunk's alone: its sums and moments go to the shared images
             # once (the techniques' shifted data turned into M2 over all spp samples)
@@ -511,10 +513,11 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
         _store(published, c, b)
         merge_published(sync, published, pool_free, pool_splat, pool_image, pool_pixels,
                         pool_count, pool_mark, pool_last_s, pool_last_i, pool_shift_s,
-                        pool_shift_i, splat, image_splat, last_s, last_i, spp, cls)
+                        pool_shift_i, splat, image_splat, last_s, last_i, spp, cls_owned)
     hold(sub_owned)
-    hold(cls_lists_owned)
-    hold(cls_owned)
+    if cls_owned is not None:
+        hold(cls_lists_owned)
+        hold(cls_owned)
     hold(mis_owned)
     hold(lists_owned)
     hold(state_owned)
@@ -628,8 +631,7 @@ def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic
     """The arguments of :func:`render_chunks` for one pass: the settings, the random
     stream's kind, the shared counters, a pool of min(n_buffers, n_chunks) splat buffers
     (sums, moments and the samples each holds), zeroed sums, and the path classes'
-    layout, sums and buffers (``classes.kernel_arrays``; empty arrays without
-    ``classes``)."""
+    layout, sums and buffers (``classes.kernel_arrays``; None without ``classes``)."""
     P = int(sd.cam_pixels)
     n_chunks = int(n_chunks)
     Kn = int(kmax) - int(kmin) + 1
@@ -645,18 +647,10 @@ def pass_arguments(sd, kmin, kmax, spp, sample_offset, seed, n_chunks, heuristic
     sums = (np.zeros((4, Kn, S, P)), np.zeros((2, Kn + 1, P)), np.zeros((2, Kn + 1, P)),
             np.zeros((4, Kn, 2, P)), np.zeros((2, Kn + 1, P)), np.zeros((Kn, 2, P), dtype=np.int64),
             np.zeros((Kn + 1, P), dtype=np.int64), np.zeros(n_chunks, dtype=np.int64))
-    cls = no_classes(S) if classes is None else classes.kernel_arrays(B)
-    # fixed argument types: one compiled signature whatever the caller passes
+    cls = None if classes is None else classes.kernel_arrays(B)
+    # fixed argument types: one compiled signature per kind of stream, with or without
+    # path classes, whatever the caller passes
     return (sd, int(kmin), int(kmax), int(spp), int(sample_offset), int(seed), int(heuristic),
             float(beta), bool(independent), np.ascontiguousarray(enabled, dtype=np.bool_),
             np.zeros(1, dtype=np.uint64) if stream is None else stream, sync, published, *pool,
             *sums, cls)
-
-
-def no_classes(S):
-    """The path-class arguments of a render without classes: every array empty."""
-    i64 = np.int64
-    return (np.zeros(3, dtype=i64), np.ones(1, dtype=i64), np.zeros(0, dtype=i64),
-            np.zeros((0, 0, 0, 4)), np.zeros((0, 0, 2)), np.zeros((0, 0, 2)),
-            np.zeros((0, 0, 2, 4)), np.zeros((0, 0, 2)), np.zeros((0, 0, 0, 2, 4)),
-            np.zeros((0, 0, 0, 2)))
