@@ -54,6 +54,7 @@ from .lights import light_pdf_angle, light_pdf_area
 from .scenedata import POINT_LIGHT, THIN_LENS
 from .measure import angle_to_area
 from .merging import merge_length
+from .nrt import filled
 from .subpath import (F_NX, F_NY, F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, F_WX, F_WY,
                       I_DELTA, I_KIND, I_LIGHT, I_MAT, I_SEG, L_PDF_AREA, L_X, L_Y, LIGHT_VERTEX,
                       SURFACE_VERTEX, arrival_cos)
@@ -71,8 +72,8 @@ HEURISTICS = {"balance": BALANCE, "power": POWER, "max": MAXIMUM, "uniform": UNI
 @numba.njit(cache=True)
 def mis_buffers(S):
     """Scratch arrays (pf, pr, delta, logp, valid) for paths of up to S − 1 edges."""
-    return (np.zeros(S), np.zeros(S), np.zeros(S, dtype=np.int64), np.zeros(S),
-            np.zeros(S, dtype=np.bool_))
+    return (filled(S, 0.0, np.float64), filled(S, 0.0, np.float64), filled(S, 0, np.int64),
+            filled(S, 0.0, np.float64), filled(S, False, np.bool_))
 
 
 @numba.njit(cache=True)

@@ -30,8 +30,14 @@ removes both but doubles the compile time.  Instead:
 
 The render driver (kernels/render.py) makes both once per call of render_chunks; kernels
 called from Python or from tests with a plain SceneData work as before.
+
+Cheap to compile: :func:`filled`, the kernels' work arrays.  numba's ``np.zeros`` and
+``np.full`` compile three functions of their own for every shape rank and dtype (some
+0.1 s each on a first run); ``np.empty`` and an assignment, inlined, compile one.
 """
 
+import numba
+import numpy as np
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
@@ -204,3 +210,15 @@ def scene_ref(typingctx, sd):
         builder.store(value, slot)
         return slot
     return ref(sd), codegen
+
+
+# ----------------------------------------------------------------------------------
+# work arrays
+
+@numba.njit(cache=True, inline="always")
+def filled(shape, value, dtype):
+    """A new C-contiguous array of ``shape`` and ``dtype`` holding ``value`` everywhere:
+    ``np.full(shape, value, dtype)``, cheaper to compile (see the module docstring)."""
+    a = np.empty(shape, dtype)
+    a[:] = value
+    return a

@@ -89,7 +89,7 @@ from numba.extending import intrinsic
 
 from .mis import mis_buffers, mis_weight
 from .moments import batch_m2, fold_zeros, reciprocals, shifted_m2, welford_m2, zeros_m2
-from .nrt import borrow, hold, scene_ref
+from .nrt import borrow, filled, hold, scene_ref
 from .path_class import path_class
 from .rng import begin_light, seed_sample
 from .subpath import camera_subpath, light_subpath, subpath_buffers
@@ -366,21 +366,22 @@ def render_chunks(sd, kmin, kmax, spp, sample_offset, seed, heuristic, beta, ind
     # a pixel's sums and moments: techniques [4, Kn, S] (shifted data: Σv, Σ(v − k)²,
     # Σwv, Σ(wv − k')², with the shifts and the count of non-zero samples), own
     # [2, Kn+1], cross [2, Kn+1]; a unit's A
-    acc_t = np.zeros((4, Kn, S))
-    shift_t = np.zeros((2, Kn, S))
-    held_t = np.zeros((Kn, S), dtype=np.int64)
-    acc_o = np.zeros((2, Kn + 1))
-    acc_x = np.zeros((2, Kn + 1))
-    A = np.zeros(Kn + 1)
-    lists_owned = (np.zeros(2 * Kn, dtype=np.int64), np.zeros(2 * Kn),
-                   np.zeros(2, dtype=np.int64), np.zeros(2))
+    f8, i8 = np.float64, np.int64
+    acc_t = filled((4, Kn, S), 0.0, f8)
+    shift_t = filled((2, Kn, S), 0.0, f8)
+    held_t = filled((Kn, S), 0, i8)
+    acc_o = filled((2, Kn + 1), 0.0, f8)
+    acc_x = filled((2, Kn + 1), 0.0, f8)
+    A = filled(Kn + 1, 0.0, f8)
+    lists_owned = (filled(2 * Kn, 0, i8), filled(2 * Kn, 0.0, f8), filled(2, 0, i8),
+                   filled(2, 0.0, f8))
     spl_pix, spl_val, len_pix, len_val = borrow(lists_owned)
     if cls_owned is not None:
         cls = borrow(cls_owned)
         cls_digit, cls_base, cls_off = cls[0], cls[1][0], cls[2]
         # a unit's own-pixel parts A_c and splats B_c per class slot (short lists)
-        cls_lists_owned = (np.zeros(Kn * S, dtype=np.int64), np.zeros(Kn * S),
-                           np.zeros(2 * Kn, dtype=np.int64), np.zeros(2 * Kn))
+        cls_lists_owned = (filled(Kn * S, 0, i8), filled(Kn * S, 0.0, f8),
+                           filled(2 * Kn, 0, i8), filled(2 * Kn, 0.0, f8))
         ca_slot, ca_val, cb_key, cb_val = borrow(cls_lists_owned)
     while True:
         b = _take_buffer(pool_free, sync)

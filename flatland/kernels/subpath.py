@@ -47,6 +47,7 @@ from .bsdf import (IMPORTANCE, RADIANCE, bsdf_pdf, bsdf_sample, delta_measure, d
 from .camera import camera_importance, camera_sample_ray, intersect_lens
 from .geometry import intersect
 from .measure import angle_to_area
+from .nrt import filled
 from .lights import emitted, light_cos, sample_light_direction, sample_light_point
 from .scenedata import POINT_LIGHT, THIN_LENS
 
@@ -82,10 +83,11 @@ def subpath_buffers(maxv):
     Returns (Lf, Li, Cf, Ci, lf, li, no_lf, no_li): light and camera vertex arrays,
     the light walk's lens records, and the empty lens records a camera walk takes.
     """
-    return (np.zeros((maxv, NF)), np.zeros((maxv, NI), dtype=np.int64),
-            np.zeros((maxv, NF)), np.zeros((maxv, NI), dtype=np.int64),
-            np.zeros((maxv, NL)), np.full(maxv, -1, dtype=np.int64),
-            np.zeros((0, NL)), np.zeros(0, dtype=np.int64))
+    f8, i8 = np.float64, np.int64
+    return (filled((maxv, NF), 0.0, f8), filled((maxv, NI), 0, i8),
+            filled((maxv, NF), 0.0, f8), filled((maxv, NI), 0, i8),
+            filled((maxv, NL), 0.0, f8), filled(maxv, -1, i8),
+            filled((0, NL), 0.0, f8), filled(0, 0, i8))
 
 
 @numba.njit(cache=True)
