@@ -69,7 +69,9 @@ NONE = 4
 HEURISTICS = {"balance": BALANCE, "power": POWER, "max": MAXIMUM, "uniform": UNIFORM, "none": NONE}
 
 
-@numba.njit(cache=True)
+# nogil, as the render kernel that calls it: numba compiles an overload (np.empty) once
+# per set of compiler flags of its callers, so equal flags share one compile
+@numba.njit(cache=True, nogil=True)
 def mis_buffers(S):
     """Scratch arrays (pf, pr, delta, logp, valid) for paths of up to S − 1 edges."""
     return (filled(S, 0.0, np.float64), filled(S, 0.0, np.float64), filled(S, 0, np.int64),

@@ -76,7 +76,9 @@ def new_subpath(max_vertices: int):
     return np.zeros((max_vertices, NF)), np.zeros((max_vertices, NI), dtype=np.int64)
 
 
-@numba.njit(cache=True)
+# nogil, as the render kernel that calls it: numba compiles an overload (np.empty) once
+# per set of compiler flags of its callers, so equal flags share one compile
+@numba.njit(cache=True, nogil=True)
 def subpath_buffers(maxv):
     """Work arrays for one light and one camera sub-path of ≤ maxv vertices.
 
