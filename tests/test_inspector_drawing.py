@@ -152,3 +152,37 @@ def test_in_a_notebook_inspect_displays_the_inspector_once(monkeypatch):
         assert len(shown) == 1 and shown[0] is ins.fig.canvas
     finally:
         ins.close()
+
+
+def test_the_strip_image_puts_every_pixel_where_matplotlib_does_to_an_edge_row():
+    from matplotlib.image import AxesImage
+
+    from flatland.inspector.strip_image import StripImage
+    rng = np.random.default_rng(1)
+    bands, cols = 7, 50
+    data = np.zeros((bands * 10, cols, 4), np.uint8)           # 7 bands of 10 equal rows
+    data[..., 3] = 255
+    data[..., :3] = np.repeat(rng.integers(0, 255, (bands, cols, 3)), 10, axis=0)
+    data[30:40, :, 3] = 0                                       # a transparent gap
+    out = []
+    for cls in (AxesImage, StripImage):
+        fig = plt.figure(figsize=(6.37, 4.13), dpi=100)
+        ax = fig.add_axes([0.113, 0.097, 0.71, 0.77])
+        ax.set_xlim(0, cols)
+        ax.set_ylim(bands + 0.13, -0.07)
+        im = cls(ax, interpolation="nearest")
+        im.set_data(data)
+        im.set_extent((0, cols, bands, 0))
+        ax.add_image(im)
+        fig.canvas.draw()
+        out.append(np.asarray(fig.canvas.buffer_rgba()).astype(int).copy())
+        plt.close(fig)
+    want, got = out
+    differ = (want != got).any(axis=2)
+    assert (want[..., :3] != 255).any(axis=2).sum() > 50_000      # the image is there
+    # a pixel may differ only where a band's edge landed one row over: it then shows the
+    # colour of the pixel above or below it
+    ys, xs = np.nonzero(differ)
+    for y, x in zip(ys, xs):
+        assert any((got[y, x] == want[y + d, x]).all() for d in (-1, 1)), (y, x)
+    assert len(set(ys)) <= bands + 1                          # at most one row per edge

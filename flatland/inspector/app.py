@@ -557,8 +557,9 @@ class Inspector:
     def _on_timer(self):
         """One tick: the first that applies of a light's latest position, waiting for the
         last draw, a restarted render's first picture or the rest of a render nearly done
-        (its passes, then the image, without the paths the change dropped), the pixel's
-        paths, the larger batch of them, more passes, a changed state; else stop."""
+        (its passes, then the image: a finished one before the paths a change dropped),
+        the pixel's paths, the larger batch of them, more passes, a changed state; else
+        stop."""
         st = self.state
         if self._pending_move is not None:
             self._apply_move()
@@ -569,10 +570,11 @@ class Inspector:
         first = self._picture_revision != st.revision
         if not st.done and (first or st.remaining_seconds() <= self.PASS_BUDGET):
             # a restarted render's first picture, or the end of one that is nearly done:
-            # the image before the paths a change dropped (sampled at the next tick)
+            # a finished image is drawn before the paths a change dropped (sampled at the
+            # next tick); an unfinished one with them, saving the finished one a draw
             self._render(self.FIRST_PICTURE if first else self.PASS_BUDGET)
             self.redraw(groups=None if first or self._dirty else ("header", "strips", "pixel_table"),
-                        paths=False)
+                        paths=not st.done)
         elif not st.has_pixel_paths:
             self.redraw(groups=("header", "scene", "path_table"))
         elif not st.pixel_paths_complete:

@@ -47,6 +47,7 @@ from ..figures.page import BACKGROUND, INK, MUTED
 from ..technique import Technique, vertex_name
 from .layout import compute_layout
 from .state import InspectorState
+from .strip_image import StripImage
 from .text import cache_glyphs
 
 
@@ -484,9 +485,10 @@ class InspectorView:
             self._strip_rows_of[(row["kind"], s)] = slice(round(row["y0"] * self.STRIP_ROWS),
                                                           round(row["y1"] * self.STRIP_ROWS))
         # one image for all the strips (transparent between them): one resampling per draw
-        self.strip_image = ax.imshow(np.zeros((n_groups * self.STRIP_ROWS, P, 4), np.uint8),
-                                     extent=(0, P, n_groups, 0), aspect="auto",
-                                     interpolation="nearest", zorder=1)
+        self.strip_image = StripImage(ax, interpolation="nearest", zorder=1)
+        self.strip_image.set_data(np.zeros((n_groups * self.STRIP_ROWS, P, 4), np.uint8))
+        self.strip_image.set_extent((0, P, n_groups, 0))
+        ax.add_image(self.strip_image)
         self._strip_artists.append(self.strip_image)
         # the selected pixel, the selected technique, a legend for the share colours
         bottom = n_groups - 0.04
