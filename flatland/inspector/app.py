@@ -541,9 +541,17 @@ class Inspector:
     #: the refinement); a render whose rest would take less than that is drawn finished
     FIRST_PICTURE = 0.1
     PASS_BUDGET = 0.3
+    #: the pixel's paths wait for a render that ends within this many seconds
+    PATHS_WAIT = 1.0
     #: a draw asked for but not done after this many seconds (no front end to show it,
     #: e.g. a notebook run by nbclient) is given up on
     DRAW_TIMEOUT = 2.0
+
+    def _paths_wait(self) -> bool:
+        """Whether the pixel's paths (or their larger batch) wait for the render: it ends
+        within PATHS_WAIT seconds, and sampling them first would delay its last picture."""
+        st = self.state
+        return not st.done and st.remaining_seconds() <= self.PATHS_WAIT
 
     def _render(self, budget):
         """Passes for about ``budget`` seconds, and on to the last one if what is left would
@@ -557,8 +565,8 @@ class Inspector:
     def _on_timer(self):
         """One tick: the first that applies of a light's latest position, waiting for the
         last draw, a restarted render's first picture or the rest of a render nearly done
-        (its passes, then the image: a finished one before the paths a change dropped),
-        the pixel's paths, the larger batch of them, more passes, a changed state; else
+        (its passes, then the image), the pixel's paths or their larger batch (unless the
+        render ends within PATHS_WAIT: then after it), more passes, a changed state; else
         stop."""
         st = self.state
         if self._pending_move is not None:
@@ -569,20 +577,20 @@ class Inspector:
         self._draw_pending = False
         first = self._picture_revision != st.revision
         if not st.done and (first or st.remaining_seconds() <= self.PASS_BUDGET):
-            # a restarted render's first picture, or the end of one that is nearly done:
-            # a finished image is drawn before the paths a change dropped (sampled at the
-            # next tick); an unfinished one with them, saving the finished one a draw
+            # a restarted render's first picture, or the end of one that is nearly done;
+            # the paths a change dropped come after a finished image, or one that will be
+            # soon, and with one that will not
             self._render(self.FIRST_PICTURE if first else self.PASS_BUDGET)
             self.redraw(groups=None if first or self._dirty else ("header", "strips", "pixel_table"),
-                        paths=not st.done)
-        elif not st.has_pixel_paths:
-            self.redraw(groups=("header", "scene", "path_table"))
-        elif not st.pixel_paths_complete:
-            st.complete_pixel_paths()
+                        paths=not (st.done or self._paths_wait()))
+        elif not st.pixel_paths_complete and not self._paths_wait():
+            if st.has_pixel_paths:          # the larger batch of sub-path pairs
+                st.complete_pixel_paths()
             self.redraw(groups=None if self._dirty else ("header", "scene", "path_table"))
         elif not st.done:
             self._render(max(self.PASS_BUDGET, 4 * self.draw_seconds))
-            self.redraw(groups=None if self._dirty else ("header", "strips", "pixel_table"))
+            self.redraw(groups=None if self._dirty else ("header", "strips", "pixel_table"),
+                        paths=not (st.done or self._paths_wait()))
         elif self._dirty:
             self.redraw()
         else:
