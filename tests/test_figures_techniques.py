@@ -44,6 +44,8 @@ def test_cli_writes_three_sensible_figures(tmp_path):
     out = tmp_path / "figs"
     r = run("techniques", "cornell", "--length", "4", "--out", str(out), "--spp", "32")
     assert r.returncode == 0, r.stderr
+    # without --merge: the bidirectional figures only (the VCM ones are *_vcm.png)
+    assert sorted(p.name for p in out.iterdir()) == sorted(FIGURES)
     for name in FIGURES:
         path = out / name
         assert path.exists(), name

@@ -8,16 +8,18 @@ the from-scratch reference, summing to 1; none at a specular vertex) and the VCM
 weights along the MIS figure's family of paths.
 """
 
-import math
-
 import numpy as np
 import pytest
 from PIL import Image
 
 from flatland import compile_scene, load_scene
-from flatland.figures.techniques import technique_table, write_technique_figures
+from flatland.figures.techniques import (example_path, merge_geometry, mis_weights_vcm_data,
+                                        technique_table, vcm_path_numbers)
+from flatland.kernels.diagnostics import sample_vcm_paths
+from flatland.kernels.mis import BALANCE, POWER
+from flatland.reference.mis import PathPdfs
 from flatland.integrators.vcm import render_vcm_lengths
-from flatland.kernels.technique import CAN_SAMPLE, DELTA_AT_MERGE_VERTEX
+from flatland.kernels.technique import DELTA_AT_MERGE_VERTEX
 import tomllib
 
 from flatland.scene.file import scene_from_dict
@@ -25,7 +27,7 @@ from flatland.technique import Technique
 
 from test_figures_techniques import FIGURES, run
 
-VCM_FIGURES = ("technique_table_vcm.png",)
+VCM_FIGURES = ("technique_table_vcm.png", "all_techniques_vcm.png", "mis_weights_vcm.png")
 
 
 @pytest.fixture(scope="module")
@@ -72,13 +74,6 @@ def test_cli_refuses_a_bad_radius_in_one_line_before_any_work(tmp_path, value, w
     assert len(lines) == 1 and lines[0].startswith("flatland: error: --merge:"), r.stderr
     assert words in lines[0] and "Traceback" not in r.stderr
     assert not out.exists(), "work was done before the radius was refused"
-
-
-def test_without_merge_only_the_bpt_figures(tmp_path, cornell):
-    scene, _ = cornell
-    written = write_technique_figures(scene, 2, tmp_path, spp=4, seed=1)
-    assert [p.name for p in written] == list(FIGURES)
-    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(FIGURES)
 
 
 # --- the table's merging rows -----------------------------------------------------------
@@ -149,3 +144,100 @@ intensity = 1.0
                                    for i in range(1, r.length)]
     img = np.asarray(technique_table(res, scene).convert("L"), dtype=int)
     assert img.std() > 10
+
+
+# --- the all-techniques diagram's merges ------------------------------------------------
+
+def test_example_path_under_vcm_weights_from_the_kernels(cornell):
+    scene, sd = cornell
+    ex = example_path(scene, 4, seed=1, compiled=sd)
+    for heuristic, beta in ((BALANCE, 2.0), (POWER, 2.0)):
+        v = vcm_path_numbers(sd, ex, 0.01, 1, heuristic, beta)
+        # one MIS over the 6 connections and the 3 merges: Σ w = 1, as the reference has it
+        assert v["weights"].shape == (6,) and v["merge_weights"].shape == (3,)
+        assert v["weights"].sum() + v["merge_weights"].sum() == pytest.approx(1.0, abs=1e-12)
+        assert np.allclose(v["weights"], v["reference_weights"], rtol=1e-9, atol=1e-15)
+        assert np.allclose(v["merge_weights"], v["reference_merge_weights"], rtol=1e-9, atol=1e-15)
+        assert v["merge_can_sample"].all() and np.all(v["merge_weights"] > 0)
+        assert v["weights"][5] == 0                      # t = 0: the pinhole
+        # merging takes its share from the connections: each connection's weight drops
+        able = ex["can_sample"]
+        if heuristic == BALANCE:
+            assert np.all(v["weights"][able] < ex["weights"][able])
+    # the kernel's support of the diagram: length ℓ_r = 2r away from the segment ends
+    assert np.allclose(v["merge_length"], 0.02) and np.allclose(v["eta"], 0.02 * 128)
+    for i in range(1, 4):
+        geo = merge_geometry(sd, ex["pos"], ex["seg"], i, 0.01)
+        a, b = geo["support"]
+        assert np.hypot(*(b - a)) == pytest.approx(0.02)
+        assert np.hypot(*(geo["y"] - ex["pos"][i])) < 0.01          # y_i within r of x_i
+
+
+def test_no_merging_at_a_specular_vertex_of_a_path():
+    """A pool path L D S E (the bottom, then the water): merging at the water's x₂ is
+    refused with the technique model's words, merging at the bottom's x₁ is not; the kernels
+    give the specular merge weight 0, and the weights still sum to 1."""
+    from flatland.kernels.bsdf import is_delta
+
+    scene = load_scene("pool")
+    sd = compile_scene(scene)
+    found = 0
+    for px in range(0, 128, 3):
+        pos, seg, value, light, _, _, all_conn, all_merge = sample_vcm_paths(
+            sd, 3, px, 5, 24, BALANCE, 2.0, 0.01, True, np.ones(5, dtype=np.bool_))
+        for i, s in zip(*np.nonzero(value)):
+            delta = [seg[i, s, q] >= 0 and is_delta(sd, sd.seg_mat[seg[i, s, q]]) for q in (1, 2)]
+            if delta != [False, True]:
+                continue
+            path = PathPdfs(sd, pos[i, s], seg[i, s], light[i, s])
+            m1, m2 = Technique.merge(3, 1), Technique.merge(3, 2)
+            assert m1.can_sample(path.delta, path.point_light, path.pinhole)
+            assert m2.why_not(path.delta, path.point_light, path.pinhole) == \
+                "x₂ is specular: no merging there"
+            assert all_merge[i, s, 2] == 0
+            assert all_conn[i, s].sum() + all_merge[i, s, 1:3].sum() == pytest.approx(1.0)
+            found += 1
+    assert found >= 3
+
+
+# --- slide 16 with merging ----------------------------------------------------------------
+
+def test_mis_figure_with_merging(cornell):
+    scene, sd = cornell
+    d = mis_weights_vcm_data(scene, 0.01, seed=3, compiled=sd)
+    s = d["s"]
+    long, short, sweep = d["long"], d["short"], d["sweep"]
+    for p in (long, short):
+        assert p["vcm_weights"].sum() + p["vcm_merge_weights"].sum() == pytest.approx(1.0)
+        # the same paths as the bidirectional figure
+        assert p["weights"].sum() == pytest.approx(1.0)
+    # the long path was sampled: its weights by the kernels equal the reference's
+    assert np.allclose(long["kernel_weights"], long["vcm_weights"], rtol=1e-9, atol=1e-15)
+    assert np.allclose(long["kernel_merge_weights"], long["vcm_merge_weights"], rtol=1e-9, atol=1e-15)
+    # along the family: Σ w = 1; the connection's weight still falls like the edge ...
+    total = sweep["vcm_weights"].sum(axis=1) + sweep["vcm_merge_weights"].sum(axis=1)
+    assert np.allclose(total, 1.0)
+    r, w = sweep["r"], sweep["vcm_weights"][:, s]
+    small = r < 0.01 * r[0]
+    assert np.polyfit(np.log(r[small]), np.log(w[small]), 1)[0] == pytest.approx(1.0, abs=0.05)
+    assert np.allclose(sweep["vcm_weighted"], w * sweep["unweighted"])
+    assert sweep["vcm_weighted"].max() / sweep["vcm_weighted"].min() < 2.0
+    # ... while merging keeps a share, as the techniques that sample the edge do: merging at
+    # x_i and connection s = i have the pdf ratio η p→(x_i), which the shrinking edge leaves
+    # finite (x_2 is sampled from x_1 in both); r ≫ edge: the kernel at x_2 is clipped by the
+    # corner, so merging at x_2 loses part of its share
+    m = sweep["vcm_merge_weights"]
+    wide = r > 20 * d["radius"]
+    assert np.all(m[wide] > 0.1) and np.ptp(m[wide, 0]) < 0.05
+    assert m[-1, 1] < m[wide, 1].min()
+    # more techniques in the balance heuristic's denominator: every connection loses weight
+    assert np.all(w <= sweep["weight"] * (1 + 1e-12))
+    for p in (long, short):
+        assert np.all(p["vcm_weights"] <= p["weights"] * (1 + 1e-12))
+    # where merging takes over: as r grows, η = 2r N_L grows and merging's share with it
+    rs = d["radius_sweep"]
+    share = rs["vcm_merge_weights"].sum(axis=1)
+    assert np.all(np.diff(share) > -1e-12)
+    assert share[0] < 0.02 and share[-1] > 0.9
+    assert np.allclose(rs["vcm_weights"].sum(axis=1) + share, 1.0)
+    assert rs["radius"][0] < d["radius"] < rs["radius"][-1]

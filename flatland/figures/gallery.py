@@ -63,13 +63,22 @@ class FigureModule:
     adapter: object = None   # adapter(module, out_dir, quick, seed) for another signature
 
 
+#: the merging radius of the gallery's VCM technique figures (Cornell box, scene units)
+TECHNIQUES_RADIUS = 0.01
+
+
 def _techniques(mod, out_dir, quick: bool, seed: int) -> dict:
-    """flatland.figures.techniques for the Cornell box, length 4 (it returns a list of paths)."""
+    """flatland.figures.techniques for the Cornell box, length 4 (it returns a list of paths):
+    the bidirectional figures, then their VCM versions (*_vcm.png) with radius
+    TECHNIQUES_RADIUS and as many iterations as BPT has samples per pixel."""
     from .. import load_scene
     spp = 64 if quick else 1024
-    files = mod.write_technique_figures(load_scene("cornell"), 4, out_dir, spp=spp, seed=seed)
+    scene = load_scene("cornell")
+    files = mod.write_technique_figures(scene, 4, out_dir, spp=spp, seed=seed)
+    files += mod.write_technique_figures(scene, 4, out_dir, spp=spp, seed=seed,
+                                         merge=TECHNIQUES_RADIUS)
     return {"files": [str(f) for f in files], "data": {"scene": "cornell", "length": 4, "spp": spp,
-                                                        "seed": seed}}
+                                                        "seed": seed, "radius": TECHNIQUES_RADIUS}}
 
 
 FIGURES: list[FigureModule] = [
@@ -81,7 +90,7 @@ FIGURES: list[FigureModule] = [
     FigureModule("veach", "flatland.figures.veach", "write", "Veach's MIS scene",
                  "BSDF sampling against light sampling, and MIS of the two."),
     FigureModule("techniques", "flatland.figures.techniques", "write_technique_figures",
-                 "Every bidirectional technique of a path (Cornell box, length 4)",
+                 "Every bidirectional technique of a path, with and without merging (Cornell box, length 4)",
                  "All the ways of sampling one path, each with the terms it does not importance "
                  "sample, and their MIS weights.", adapter=_techniques),
     FigureModule("classes", "flatland.figures.classes", "write",
@@ -195,6 +204,27 @@ CAPTIONS = {
         "radius converges to a blurred caustic; at these times both are still above that bias, so "
         "they agree. The reference is a long BPT render, whose own variance is subtracted; its "
         "remaining error is the dotted floor, and a point whose error falls below it is left out.",
+    "technique_table_vcm.png":
+        "**Every technique with merging.** The same table under vertex connection and merging (radius "
+        "r = 0.01, N_L = 128 light sub-paths per iteration): under each length k, a row of its k − 1 "
+        "merging techniques (merging at x₁ … x_{k−1}, each between the connections s = i and s = i + 1), "
+        "each with its own image, its MIS weight and its share. One MIS over all 2k + 1 techniques; "
+        "in the diffuse Cornell box merging takes about a quarter to a third of each row, from every "
+        "connection alike.",
+    "all_techniques_vcm.png":
+        "**All the ways to sample one path, merging included.** The same length-4 path: its six "
+        "connections and its three merges. Merging at xᵢ makes no edge: the light sub-path ends at "
+        "yᵢ, which counts when it lands within r of the camera sub-path's xᵢ along the surface (the "
+        "1D kernel's support of length 2r, magnified in the insets); every edge is importance sampled, "
+        "and the price is the blur over 2r (a bias ∝ r²). No merging at a specular vertex. Every weight "
+        "is a VCM weight from the kernels; they sum to 1.",
+    "mis_weights_vcm.png":
+        "**MIS weights with merging (slide 16 again).** The long and the short connection edge and the "
+        "family of corner paths of the figure above, weighed over the connections and the merges "
+        "together: the connection's weight still falls with the edge, and merging keeps its share "
+        "along the family (it samples x₂ from x₁, like the techniques that sample the edge), until the "
+        "edge is shorter than r and the corner clips the kernel. Below right: the short path as the "
+        "radius grows, where merging takes over.",
 }
 
 

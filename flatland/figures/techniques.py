@@ -24,6 +24,18 @@ and :func:`mis_weights_data`, computed from the definitions
 :mod:`flatland.reference.mis`, f_j of
 :func:`~flatland.reference.contribution.measurement_contribution`), so tests can
 check the data rather than pixels.
+
+With a merging radius (``merge=`` r, ``flatland techniques --merge R``) it writes their
+vertex connection and merging versions instead, ``technique_table_vcm.png`` (a merging
+row under each length, from :func:`~flatland.integrators.vcm.render_vcm_lengths`),
+``all_techniques_vcm.png`` (the same path, its k − 1 merges drawn as the light sub-path
+ending at y_i within r of x_i, the kernel's support of length 2r along the surface
+magnified; weights from the kernels, :func:`vcm_path_numbers`) and ``mis_weights_vcm.png``
+(the same paths and family under one MIS over connections and merges, and the short path
+as the radius grows: :func:`mis_weights_vcm_data`; the constructed paths are weighed by
+:func:`~flatland.reference.mis.reference_vcm_weights`, the sampled one by the kernels too).
+Which merges can sample a path, and why not, is the technique model's
+(:meth:`flatland.technique.Technique.merge`).
 """
 
 from __future__ import annotations
@@ -35,7 +47,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from ..technique import Technique
+from ..technique import Technique, merging_techniques
 from ..errors import SceneError
 from ..path_class import percent
 from ..reference.contribution import measurement_contribution, path_numbers
@@ -125,8 +137,9 @@ def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
     apart and away from corners, no hairpin turns, no crossing edges), drops those that some able technique samples with zero
     pdf and those whose contribution f_j is below the shortlist's median, and
     returns the one that reads best with the most even MIS weights:
-    :func:`path_numbers` plus ``sampled_by`` (the technique that built it), or
-    None if no such path exists.
+    :func:`path_numbers` plus ``sampled_by`` (the technique that built it) and
+    ``sampled_at`` (its pixel and sample index, with ``pairs`` sub-path pairs of stream
+    ``seed``), or None if no such path exists.
     """
     from ..kernels.bsdf import is_delta
     from ..kernels.diagnostics import sample_technique_paths
@@ -153,16 +166,16 @@ def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
                 continue
             seen.add(key)
             found.append((readability(pos[i, s], corners), pos[i, s].copy(), seg[i, s].copy(),
-                          int(light[i, s]), int(s)))
+                          int(light[i, s]), int(s), (int(px), int(i))))
     found.sort(key=lambda c: -c[0])
     candidates = []
-    for clear, pos, seg, light, s in found[:shortlist]:
+    for clear, pos, seg, light, s, where in found[:shortlist]:
         nums = path_numbers(sd, pos, seg, light, heuristic, beta)
         if nums["f"] <= 0 or not np.all(nums["pdf"][nums["can_sample"]] > 0):
             continue
         if not nums["can_sample"][1:k + 1].all():
             continue
-        candidates.append(dict(nums, sampled_by=s, readability=clear))
+        candidates.append(dict(nums, sampled_by=s, readability=clear, sampled_at=where))
     if not candidates:
         return None
     median = float(np.median([c["f"] for c in candidates]))
@@ -177,6 +190,46 @@ def example_path(scene: Scene, length: int, seed: int = 1, mis: str = "balance",
         if score > best_score:
             best, best_score = c, score
     return best
+
+
+def vcm_path_numbers(sd, ex: dict, radius: float, seed: int, heuristic: int, beta: float,
+                     pairs: int = 48) -> dict:
+    """The example path ``ex`` of :func:`example_path` under VCM with radius ``radius``.
+
+    Its weights come from the kernels (``kernels/diagnostics.py``, ``sample_vcm_paths``: the
+    very sub-path pair that built it, ``ex["sampled_at"]`` with stream ``seed``), over the
+    k + 2 connections and the k − 1 merges at x_1 … x_{k−1}, N_L = P:
+    ``weights`` [k+2] and ``merge_weights`` [k−1] (they sum to 1); ``reference_weights``,
+    ``reference_merge_weights`` the same from the definitions
+    (:func:`flatland.reference.mis.reference_vcm_weights`); ``merge_can_sample`` and
+    ``merge_why_not`` from the technique model for the path's delta flags;
+    ``merge_length`` ℓ_r(x_i), the clipped kernel's support (m) and ``eta`` = ℓ_r · N_L.
+    """
+    from ..kernels.diagnostics import sample_vcm_paths
+    from ..reference.mis import PathPdfs, merge_support_length, reference_vcm_weights
+    from ..technique import merging_techniques
+
+    k = ex["k"]
+    px, i = ex["sampled_at"]
+    s = ex["sampled_by"]
+    pos, seg, value, light, _, _, all_conn, all_merge = sample_vcm_paths(
+        sd, k, px, seed, pairs, heuristic, float(beta), float(radius), True,
+        np.ones(k + 2, dtype=np.bool_))
+    if value[i, s] == 0 or not np.allclose(pos[i, s], ex["pos"], rtol=0, atol=1e-12):
+        raise RuntimeError("internal error: the example path was not sampled again")
+    path = PathPdfs(sd, ex["pos"], ex["seg"], ex["light"])
+    ref_conn, ref_merge = reference_vcm_weights(sd, ex["pos"], ex["seg"], ex["light"], heuristic,
+                                                float(beta), radius=float(radius))
+    merges = merging_techniques(k)
+    ell = np.array([merge_support_length(sd, int(ex["seg"][t.vertex]), ex["pos"][t.vertex], radius)
+                    for t in merges])
+    return dict(radius=float(radius), n_light=int(sd.cam_pixels), weights=all_conn[i, s].copy(),
+                merge_weights=all_merge[i, s, 1:k].copy(), reference_weights=ref_conn,
+                reference_merge_weights=ref_merge,
+                merge_can_sample=np.array([t.can_sample(path.delta, path.point_light, path.pinhole)
+                                           for t in merges], dtype=bool),
+                merge_why_not=[t.why_not(path.delta, path.point_light, path.pinhole) for t in merges],
+                merge_length=ell, eta=ell * sd.cam_pixels)
 
 
 # --- the MIS figure's two paths and the shrinking edge --------------------------------
@@ -288,6 +341,73 @@ def mis_weights_data(scene: Scene, seed: int = 3, mis: str = "balance", beta: fl
                 beta=float(beta))
 
 
+def mis_weights_vcm_data(scene: Scene, radius: float, seed: int = 3, mis: str = "balance",
+                         beta: float = 2.0, compiled=None, sweep_points: int = 48) -> dict:
+    """The numbers of ``mis_weights_vcm.png``: the paths of :func:`mis_weights_data` (the long
+    and the short connection edge, and the family of corner paths as the edge shrinks), each
+    weighed under VCM with radius ``radius`` (N_L = P): every connection s and every merge
+    at x_i in one MIS.
+
+    ``long``, ``short``: the BPT entry plus ``vcm_weights`` [k+2] and ``vcm_merge_weights``
+    [k−1] from the definitions (:func:`~flatland.reference.mis.reference_vcm_weights`); the
+    long path, which was sampled, also ``kernel_weights``, ``kernel_merge_weights`` from the
+    kernels (``sample_vcm_paths`` on the sub-path pair that built it).  ``sweep`` adds
+    ``vcm_weights`` [n, k+2] and ``vcm_merge_weights`` [n, k−1] along the family, and
+    ``vcm_weighted`` = w_2 f / p_2 under VCM.  ``bpt``: :func:`mis_weights_data`'s dict.
+    """
+    from ..integrators.bpt import heuristic_code
+    from ..kernels.diagnostics import sample_vcm_paths
+    from ..reference.mis import reference_vcm_weights
+
+    heuristic = heuristic_code(mis, beta)
+    sd = compiled if compiled is not None else compile_scene(scene)
+    base = mis_weights_data(scene, seed=seed, mis=mis, beta=beta, compiled=sd,
+                            sweep_points=sweep_points)
+    k, s2 = base["k"], base["s"]
+
+    def vcm(pos, seg, light):
+        return reference_vcm_weights(sd, pos, seg, light, heuristic, float(beta), radius=radius)
+
+    out = dict(bpt=base, radius=float(radius), n_light=int(sd.cam_pixels), s=s2, k=k, mis=mis,
+               beta=float(beta))
+    for key in ("long", "short"):
+        nums = base[key]
+        if nums is None:
+            out[key] = None
+            continue
+        c, m = vcm(nums["pos"], nums["seg"], nums["light"])
+        out[key] = dict(nums, vcm_weights=c, vcm_merge_weights=m)
+    if out["long"] is not None and "sampled_at" in out["long"]:
+        px, i = out["long"]["sampled_at"]
+        pos, _, value, _, _, _, all_conn, all_merge = sample_vcm_paths(
+            sd, k, px, seed, 48, heuristic, float(beta), float(radius), True,
+            np.ones(k + 2, dtype=np.bool_))
+        if value[i, s2] == 0 or not np.allclose(pos[i, s2], out["long"]["pos"], rtol=0, atol=1e-12):
+            raise RuntimeError("internal error: the long connection was not sampled again")
+        out["long"]["kernel_weights"] = all_conn[i, s2].copy()
+        out["long"]["kernel_merge_weights"] = all_merge[i, s2, 1:k].copy()
+    sw = base["sweep"]
+    if sw is not None:
+        rows = [vcm(pos, seg, sw["light"]) for pos, seg in zip(sw["pos"], sw["seg"])]
+        c = np.array([r[0] for r in rows])
+        m = np.array([r[1] for r in rows])
+        out["sweep"] = dict(sw, vcm_weights=c, vcm_merge_weights=m,
+                            vcm_weighted=c[:, s2] * sw["unweighted"])
+    else:
+        out["sweep"] = None
+    # the short path as the radius grows: where merging takes over
+    if out["short"] is not None:
+        nums = out["short"]
+        radii = np.geomspace(1e-4, 0.3, 40) * float(sd.scene_size)
+        rows = [reference_vcm_weights(sd, nums["pos"], nums["seg"], nums["light"], heuristic,
+                                      float(beta), radius=float(r)) for r in radii]
+        out["radius_sweep"] = dict(radius=radii, vcm_weights=np.array([c for c, _ in rows]),
+                                   vcm_merge_weights=np.array([m for _, m in rows]))
+    else:
+        out["radius_sweep"] = None
+    return out
+
+
 def _sampled_connections(sd, seed: int, heuristic: int, beta: float) -> list:
     """[(r, pos, seg, light)]: paths of length MIS_LENGTH that the connection technique
     MIS_TECHNIQUE sampled through every other pixel, r the length of their connection."""
@@ -301,7 +421,7 @@ def _sampled_connections(sd, seed: int, heuristic: int, beta: float) -> list:
                                                                float(beta))
         for i in np.nonzero(val[:, s2])[0]:
             r = float(np.hypot(*(pos[i, s2, s2] - pos[i, s2, s2 - 1])))
-            sampled.append((r, pos[i, s2], seg[i, s2], light[i, s2]))
+            sampled.append((r, pos[i, s2], seg[i, s2], light[i, s2], (int(px), int(i))))
     return sampled
 
 
@@ -313,8 +433,8 @@ def _long_connection(sd, sampled, diag: float, heuristic: int, beta: float) -> d
     if sampled:
         rs = np.array([r for r, *_ in sampled])
         cut = min(0.2 * diag, float(np.quantile(rs, 0.75)))
-        pool = [dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=r)
-                for r, pos, seg, light in sampled if r >= cut]
+        pool = [dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=r, sampled_at=where)
+                for r, pos, seg, light, where in sampled if r >= cut]
         # a connection along one flat segment has G = 0 up to rounding: not an example
         floor = 1e-6 * float(np.median([c["f"] for c in pool])) if pool else 0.0
         best = -1.0
@@ -363,15 +483,17 @@ def _corner_sweep(sd, corner, extent: float, diag: float, target: float, sweep_p
     cos_ab = float(ua @ ub)
     chord = math.sqrt(max(2 - 2 * cos_ab, 1e-12))          # ‖x_1 − x_2‖ = d · chord
     ds = np.geomspace(extent, 1e-4 * diag, sweep_points)
-    rows = []
+    rows, paths = [], []
     for d in ds:
         pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
         nums = path_numbers(sd, pos, seg, light, heuristic, beta)
         rows.append((d * chord, nums["weights"][s2], nums["unweighted"][s2],
                      nums["weighted"][s2]))
+        paths.append((pos, seg))
     rows = np.array(rows)
     sweep = dict(r=rows[:, 0], weight=rows[:, 1], unweighted=rows[:, 2], weighted=rows[:, 3],
-                 corner=Pc)
+                 corner=Pc, pos=np.array([q for q, _ in paths]), seg=np.array([q for _, q in paths]),
+                 light=int(light))
     d = min(target / chord, extent)
     pos, seg = _corner_path(sd, Pc, a, ua, b, ub, d, light, x0)
     short = dict(path_numbers(sd, pos, seg, light, heuristic, beta), r=d * chord, corner=Pc)
@@ -381,7 +503,7 @@ def _corner_sweep(sd, corner, extent: float, diag: float, target: float, sweep_p
 def _shortest_connection(sd, sampled, long, heuristic: int, beta: float) -> dict | None:
     """No lit corner in view: the shortest connection that was sampled (and carries light)."""
     floor = 1e-6 * long["f"] if long is not None else 0.0
-    for r, pos, seg, light in sorted(sampled, key=lambda row: row[0]):
+    for r, pos, seg, light, _ in sorted(sampled, key=lambda row: row[0]):
         nums = path_numbers(sd, pos, seg, light, heuristic, beta)
         if nums["f"] > floor:
             return dict(nums, r=r, corner=None)
@@ -708,7 +830,13 @@ def _fit(text, f, width):
 # (b) all the techniques of one path
 # =====================================================================================
 
-def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Image.Image:
+def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float, vcm: dict | None = None,
+                          compiled=None) -> Image.Image:
+    """One path drawn once per technique, with its MIS weight.
+
+    ``vcm`` (from :func:`vcm_path_numbers`): the VCM version, the k − 1 merging
+    techniques in panels of their own under the connections, every weight a VCM weight
+    (one MIS over all 2k + 1); ``compiled`` is then the scene's SceneData."""
     k = ex["k"]
     S = k + 2
     cols = 3 if S <= 6 else 4
@@ -722,59 +850,264 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float) -> Imag
            f"some factors of f(x̄) and leaves others to chance; no single technique importance samples "
            f"all the terms. MIS weighs each by how likely it was to build this path "
            f"({heuristic_name(mis, beta)}); the weights sum to 1."]
+    weights = ex["weights"]
+    m_rows, m_head = 0, 0
+    if vcm is not None:
+        r, P = vcm["radius"], vcm["n_light"]
+        sub = [f"One path x₀ … x{dr.subscript('', k)} of length {k}, drawn once for each of its "
+               f"{2 * k + 1} techniques. The k + 2 = {k + 2} connections (s = 0 … {k + 1}): s vertices from a light "
+               f"sub-path (orange), t = {k + 1} − s from a camera sub-path (blue), joined by the dashed "
+               f"connection edge. The k − 1 = {k - 1} merges (merging at xᵢ, i = 1 … {k - 1}): the light "
+               f"sub-path x₀ … xᵢ₋₁ → yᵢ and the camera sub-path x{dr.subscript('', k)} … xᵢ make no "
+               f"edge; the light's vertex yᵢ counts where it lands within r = {r:g} of xᵢ along the "
+               f"surface (the pink stroke, of length 2r: the 1D kernel, magnified in the inset), "
+               f"one chance in about 1 / (2r · p→(xᵢ)), tried with all N_L = {P} light sub-paths. "
+               f"One MIS over all {2 * k + 1} ({heuristic_name(mis, beta)}, the merges with "
+               f"η = 2r · N_L = {2 * r * P:.3g}); the weights sum to 1."]
+        weights = vcm["weights"]
+        m_rows = math.ceil((k - 1) / cols)
+        m_head = 48
     y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
-    H = y0 + nrows * (head + ph + foot + 18) + 10
+    row_step = head + ph + foot + 18
+    H = y0 + nrows * row_step + 10 + (m_head + m_rows * row_step if m_rows else 0)
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
-    _title(draw, W, "All possible bidirectional techniques", sub)
-    dr.legend(draw, (32, y0 - 24), [("dot", dr.LIGHT_PATH, "vertex on a light sub-path"),
-                                   ("dot", dr.CAMERA_PATH, "vertex on a camera sub-path"),
-                                   ("line", (90, 90, 90), "sampled edge (arrow: direction of sampling)"),
-                                   ("dash", dr.CONNECTION, "connection edge")], size=16)
-    f_t, f_n, f_w, f_s = font(20, bold=True), font(16), font(22, bold=True), font(15)
+    _title(draw, W, "All possible bidirectional techniques" if vcm is None else
+           "All possible techniques: connections and merging", sub)
+    items = [("dot", dr.LIGHT_PATH, "vertex on a light sub-path"),
+             ("dot", dr.CAMERA_PATH, "vertex on a camera sub-path"),
+             ("line", (90, 90, 90), "sampled edge (arrow: direction of sampling)"),
+             ("dash", dr.CONNECTION, "connection edge")]
+    if vcm is not None:
+        items.append(("line", KERNEL, "merging: the kernel's support, 2r"))
+    dr.legend(draw, (32, y0 - 24), items, size=16)
     for s in range(S):
         col, row = s % cols, s // cols
         x = 32 + col * (pw + gx)
-        y = y0 + row * (head + ph + foot + 18)
-        t = k + 1 - s
-        able = bool(ex["can_sample"][s])
-        draw.text((x, y), f"s = {s}, t = {t}", font=f_t, fill=INK if able else MUTED)
-        draw.text((x, y + 30), Technique(k, s).title, font=f_n, fill=(70, 70, 70) if able else MUTED)
-        canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
-        d = ImageDraw.Draw(canvas)
-        if able:
-            dr.draw_path(d, tf, ex["pos"], s, note=False, label_size=17)
-        else:
-            dr.draw_path(d, tf, ex["pos"], s, light_color=dr.GREYED, camera_color=dr.GREYED,
-                         connection_color=dr.GREYED, note=False, label_size=17)
-        panel = dr.finish(canvas, tf)
-        if not able:
-            veil = Image.new("RGB", panel.size, BACKGROUND)
-            panel = Image.blend(panel, veil, 0.35)
-        img.paste(panel, (x, y + head))
-        draw.rectangle((x, y + head, x + pw - 1, y + head + ph - 1), outline=(205, 205, 200))
-        note = dr.path_note(s, k)
-        yf = y + head + ph + 8
-        if able:
-            w = ex["weights"][s]
-            draw.text((x, yf), f"w{dr.subscript('', s)} = {w:.3f}", font=f_w, fill=INK)
-            bar_x = x + 150
-            draw.rectangle((bar_x, yf + 6, bar_x + 240, yf + 22), outline=(180, 180, 176))
-            draw.rectangle((bar_x, yf + 6, bar_x + 240 * float(w), yf + 22), fill=(45, 45, 45))
-            draw.text((x, yf + 36), "not importance sampled: " + not_importance_sampled(s, k), font=f_s,
-                      fill=(70, 70, 70))
-            if note:
-                draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
-        else:
-            draw.text((x, yf), f"w{dr.subscript('', s)} = 0", font=f_w, fill=MUTED)
-            draw.text((x, yf + 36), "cannot sample this path: " + ex["why_not"][s],
-                      font=f_s, fill=MUTED)
-            if note:
-                draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
-            cx, cy = x + pw / 2, y + head + ph / 2
-            draw.text((cx, cy), "cannot sample", font=font(30, bold=True), fill=(105, 105, 105),
-                      anchor="mm", stroke_width=6, stroke_fill=BACKGROUND)
+        y = y0 + row * row_step
+        _connection_panel(img, draw, scene, ex, s, weights[s], x, y, (pw, ph), head)
+    if vcm is None:
+        return img
+    ym = y0 + nrows * row_step + 10
+    draw.line([(32, ym + 4), (W - 32, ym + 4)], fill=(205, 205, 200), width=1)
+    draw.text((32, ym + 14), f"Merging: {k - 1} more techniques for the same path", font=font(22, bold=True),
+              fill=INK)
+    for q, tq in enumerate(merging_techniques(k)):
+        col, row = q % cols, q // cols
+        x = 32 + col * (pw + gx)
+        y = ym + m_head + row * row_step
+        _merge_panel_cell(img, draw, scene, compiled, ex, vcm, q, tq, x, y, (pw, ph), head)
     return img
+
+
+def _connection_panel(img, draw, scene, ex, s, w, x, y, size, head):
+    """Technique s's panel of the all-techniques diagram: title, the path, its weight w."""
+    f_t, f_n, f_w, f_s = font(20, bold=True), font(16), font(22, bold=True), font(15)
+    pw, ph = size
+    k = ex["k"]
+    t = k + 1 - s
+    able = bool(ex["can_sample"][s])
+    draw.text((x, y), f"s = {s}, t = {t}", font=f_t, fill=INK if able else MUTED)
+    draw.text((x, y + 30), Technique(k, s).title, font=f_n, fill=(70, 70, 70) if able else MUTED)
+    canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
+    d = ImageDraw.Draw(canvas)
+    if able:
+        dr.draw_path(d, tf, ex["pos"], s, note=False, label_size=17)
+    else:
+        dr.draw_path(d, tf, ex["pos"], s, light_color=dr.GREYED, camera_color=dr.GREYED,
+                     connection_color=dr.GREYED, note=False, label_size=17)
+    panel = dr.finish(canvas, tf)
+    if not able:
+        veil = Image.new("RGB", panel.size, BACKGROUND)
+        panel = Image.blend(panel, veil, 0.35)
+    img.paste(panel, (x, y + head))
+    draw.rectangle((x, y + head, x + pw - 1, y + head + ph - 1), outline=(205, 205, 200))
+    note = dr.path_note(s, k)
+    yf = y + head + ph + 8
+    if able:
+        draw.text((x, yf), f"w{dr.subscript('', s)} = {w:.3f}", font=f_w, fill=INK)
+        bar_x = x + 150
+        draw.rectangle((bar_x, yf + 6, bar_x + 240, yf + 22), outline=(180, 180, 176))
+        draw.rectangle((bar_x, yf + 6, bar_x + 240 * float(w), yf + 22), fill=(45, 45, 45))
+        draw.text((x, yf + 36), "not importance sampled: " + not_importance_sampled(s, k), font=f_s,
+                  fill=(70, 70, 70))
+        if note:
+            draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
+    else:
+        draw.text((x, yf), f"w{dr.subscript('', s)} = 0", font=f_w, fill=MUTED)
+        draw.text((x, yf + 36), "cannot sample this path: " + ex["why_not"][s],
+                  font=f_s, fill=MUTED)
+        if note:
+            draw.text((x, yf + 58), note.split(": ", 1)[1].capitalize(), font=f_s, fill=MUTED)
+        cx, cy = x + pw / 2, y + head + ph / 2
+        draw.text((cx, cy), "cannot sample", font=font(30, bold=True), fill=(105, 105, 105),
+                  anchor="mm", stroke_width=6, stroke_fill=BACKGROUND)
+
+
+def _merge_panel_cell(img, draw, scene, sd, ex, vcm, q, tq, x, y, size, head):
+    """Merging at x_i's panel of the all-techniques diagram (VCM): title, the path with its
+    kernel, its weight; hatched with the technique model's reason where it cannot merge."""
+    f_t, f_n, f_w, f_s = font(20, bold=True), font(16), font(22, bold=True), font(15)
+    pw, ph = size
+    i = tq.vertex
+    able = bool(vcm["merge_can_sample"][q])
+    draw.text((x, y), f"{tq.label}  (t = {tq.t}, {tq.light_vertices} light vertices)", font=f_t,
+              fill=INK if able else MUTED)
+    draw.text((x, y + 30), _fit(tq.title, f_n, pw), font=f_n, fill=(70, 70, 70) if able else MUTED)
+    panel = _merge_panel(scene, sd, ex["pos"], ex["seg"], i, vcm["radius"], (pw, ph), able)
+    if not able:
+        panel = Image.blend(panel, Image.new("RGB", panel.size, BACKGROUND), 0.35)
+    img.paste(panel, (x, y + head))
+    if not able:
+        hatch_box(img, (x + pw - 150, y + head + 6, x + pw - 6, y + head + 40), "no merging", font(15))
+    draw.rectangle((x, y + head, x + pw - 1, y + head + ph - 1), outline=(205, 205, 200))
+    yf = y + head + ph + 8
+    name = f"w(merge at {vertex_name(i)})"
+    if able:
+        w = float(vcm["merge_weights"][q])
+        draw.text((x, yf), f"{name} = {w:.3f}", font=f_w, fill=INK)
+        bar_x = x + 300
+        draw.rectangle((bar_x, yf + 6, bar_x + 200, yf + 22), outline=(180, 180, 176))
+        draw.rectangle((bar_x, yf + 6, bar_x + 200 * w, yf + 22), fill=(45, 45, 45))
+        draw.text((x, yf + 36), _fit(f"left to chance: that {dr.subscript('y', i)} lands within r "
+                                     f"of {vertex_name(i)} (no edge to connect)", f_s, pw),
+                  font=f_s, fill=(70, 70, 70))
+        draw.text((x, yf + 58), _fit(f"the price: a blur over 2r = {vcm['merge_length'][q]:.3g} of "
+                                     f"surface, a bias ∝ r²", f_s, pw), font=f_s, fill=MUTED)
+    else:
+        draw.text((x, yf), f"{name} = 0", font=f_w, fill=MUTED)
+        _paragraph(draw, (x, yf + 36), "cannot sample this path: " + vcm["merge_why_not"][q], f_s, pw,
+                   fill=MUTED, spacing=1.2)
+
+
+# --- merging drawn: the light sub-path ending at y_i near the camera's x_i ------------
+
+#: the kernel's support along the surface (the interval of length 2r, clipped at the ends)
+KERNEL = (214, 60, 120)
+
+
+def merge_geometry(sd, pos, seg, i: int, radius: float) -> dict:
+    """Where a diagram puts the pieces of merging at x_i (world units).
+
+    ``y``: the light vertex y_i, drawn 0.55 r from x_i along x_i's segment (toward the
+    side with room); ``support``: the ends of the clipped kernel's support on the segment,
+    x_i − min(r, d_a) u and x_i + min(r, d_b) u (length ℓ_r; docs/vertex_merging.md).
+    """
+    a, b = np.asarray(sd.seg_a[seg[i]], float), np.asarray(sd.seg_b[seg[i]], float)
+    x = np.asarray(pos[i], float)
+    u = (b - a) / float(np.hypot(*(b - a)))
+    da, db = float(np.hypot(*(x - a))), float(np.hypot(*(x - b)))
+    side = 1.0 if db >= da else -1.0
+    y = x + side * 0.55 * min(radius, max(da, db)) * u
+    return dict(y=y, support=(x - min(radius, da) * u, x + min(radius, db) * u), radius=radius)
+
+
+def draw_merge_path(draw, tf, pos, i: int, geo: dict, light_color=dr.LIGHT_PATH,
+                    camera_color=dr.CAMERA_PATH, kernel_color=KERNEL, width: float = 3.0,
+                    radius: float = 5.5, labels: bool = True, label_size: int = 17,
+                    arrows: bool = True, y_label: bool = False):
+    """Merging at x_i as a diagram: the light sub-path x_0 … x_{i−1} → y_i (``light_color``),
+    the camera sub-path x_k … x_i (``camera_color``), the kernel's support along x_i's
+    surface (a thick stroke of length ℓ_r) and the circle of radius r around x_i.
+    Sizes are figure pixels; ``geo`` comes from :func:`merge_geometry`."""
+    P = tf.canvas(np.asarray(pos, float))
+    k = len(P) - 1
+    Y = tf.canvas(geo["y"])
+    w = max(1, round(tf.px(width)))
+    light = [P[j] for j in range(i)] + [Y]
+    for j in range(i):
+        draw.line([tuple(light[j]), tuple(light[j + 1])], fill=light_color, width=w)
+        if arrows:
+            dr._arrow(draw, light[j], light[j + 1], light_color, tf.px(6.5))
+    for j in range(i, k):
+        draw.line([tuple(P[j]), tuple(P[j + 1])], fill=camera_color, width=w)
+        if arrows:
+            dr._arrow(draw, P[j + 1], P[j], camera_color, tf.px(6.5))
+    s0, s1 = tf.canvas(geo["support"][0]), tf.canvas(geo["support"][1])
+    band = max(tf.px(4.0), 1.0)
+    draw.line([tuple(s0), tuple(s1)], fill=kernel_color, width=round(band))
+    for c in (s0, s1):
+        draw.ellipse([c[0] - band / 2, c[1] - band / 2, c[0] + band / 2, c[1] + band / 2],
+                     fill=kernel_color)
+    rr = geo["radius"] * tf.scale * tf.supersample
+    if rr > tf.px(3):
+        c = P[i]
+        draw.ellipse([c[0] - rr, c[1] - rr, c[0] + rr, c[1] + rr], outline=kernel_color,
+                     width=max(1, round(tf.px(1.4))))
+    rad, ring = tf.px(radius), tf.px(1.6)
+    dots = [(P[j], light_color if j < i else camera_color, rad) for j in range(k + 1)]
+    # y_i beside x_i when the radius shows, else under it (x_i is the path's vertex)
+    dots.insert(i if rr <= 4 * rad else len(dots), (Y, light_color, rad))
+    for c, color, r in dots:
+        draw.ellipse([c[0] - r - ring, c[1] - r - ring, c[0] + r + ring, c[1] + r + ring],
+                     fill=(255, 255, 255))
+        draw.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=color)
+    if labels:
+        f = font(round(tf.px(label_size)))
+        placed = list(tf.canvas(np.asarray(tf.keep_clear, float))) if tf.keep_clear else []
+        for j in range(k + 1):
+            c = dr._label_spot(P, j, tf.px(radius + label_size * 0.85), placed, tf.px(label_size))
+            placed.append(c)
+            dr._text_halo(draw, tuple(c), vertex_name(j), f, light_color if j < i else camera_color,
+                          tf.px(2))
+    if y_label:
+        # the magnified view: x_i, y_i and 2r labelled clear of the edges; "2r" behind the
+        # surface (the side no edge of the path is on), outside the circle
+        f = font(round(tf.px(label_size)))
+        n = np.array([-(s1 - s0)[1], (s1 - s0)[0]])
+        n = n / max(float(np.hypot(*n)), 1e-9)
+        if float((P[i - 1] - P[i]) @ n) < 0:
+            n = -n
+        line = np.array(light + [P[i]] + [P[j] for j in range(i, k + 1)])
+        at_y, at_x = len(light) - 1, len(light)
+        avoid = [0.5 * (s0 + s1) - n * (rr + tf.px(label_size))]
+        for idx, text, color in ((at_y, dr.subscript("y", i), light_color),
+                                 (at_x, vertex_name(i), camera_color)):
+            spot = dr._label_spot(line, idx, tf.px(radius + label_size * 0.9), avoid,
+                                  tf.px(label_size))
+            avoid.append(spot)
+            dr._text_halo(draw, tuple(spot), text, f, color, tf.px(2))
+        dr._text_halo(draw, tuple(avoid[0]), "2r", f, kernel_color, tf.px(2))
+
+
+def _merge_panel(scene, sd, pos, seg, i: int, radius: float, size, able: bool) -> Image.Image:
+    """One panel of the all-techniques diagram for merging at x_i: the path (left), and a
+    magnified view of x_i (right) with y_i, the circle of radius r and the kernel's support
+    along the surface."""
+    pw, ph = size
+    isize = min(150, pw // 3)
+    sw = pw - isize - 12
+    geo = merge_geometry(sd, pos, seg, i, radius)
+    colors = {} if able else dict(light_color=dr.GREYED, camera_color=dr.GREYED,
+                                  kernel_color=dr.GREYED)
+    canvas, tf = dr.draw_scene(scene, size=(sw, ph), margin=14)
+    draw_merge_path(ImageDraw.Draw(canvas), tf, pos, i, geo, **colors)
+    half = 2.4 * radius
+    c = np.asarray(pos[i], float)
+    view = (c[0] - half, c[1] - half, c[0] + half, c[1] + half)
+    icanvas, itf = dr.draw_scene(scene, size=(isize, isize), view=view, margin=0)
+    draw_merge_path(ImageDraw.Draw(icanvas), itf, pos, i, geo, labels=False, arrows=False,
+                    y_label=True, label_size=14, **colors)
+    inset = dr.finish(icanvas, itf)
+    q0, q1 = tf(np.array([view[0], view[3]])), tf(np.array([view[2], view[1]]))
+    box = (min(q0[0], q1[0]) - 4, min(q0[1], q1[1]) - 4, max(q0[0], q1[0]) + 4, max(q0[1], q1[1]) + 4)
+    out = Image.new("RGB", (pw, ph), BACKGROUND)
+    out.paste(dr.finish(canvas, tf), (0, 0))
+    ox, oy = pw - isize - 6, (ph - isize) // 2
+    d = ImageDraw.Draw(out)
+    spot = [(box[0], box[1]), (box[2], box[1]), (box[2], box[3]), (box[0], box[3])]
+    frame = [(ox, oy), (ox + isize, oy), (ox + isize, oy + isize), (ox, oy + isize)]
+    for q in _outer_corners(spot, frame):
+        d.line([spot[q], frame[q]], fill=(150, 150, 150), width=1)
+    d.rectangle(box, outline=(50, 50, 50), width=2)
+    out.paste(inset, (ox, oy))
+    d.rectangle((ox - 1, oy - 1, ox + isize, oy + isize), outline=(50, 50, 50), width=2)
+    mag = isize / (2 * half) / tf.scale
+    d.text((ox + 6, oy + isize - 6), f"×{mag:.0f}", font=font(14, bold=True), fill=INK, anchor="ld",
+           stroke_width=3, stroke_fill=BACKGROUND)
+    d.text((ox + isize / 2, oy + isize + 8), f"r = {radius:g} around {vertex_name(i)}", font=font(14),
+           fill=INK, anchor="mt")
+    return out
 
 
 # =====================================================================================
@@ -952,6 +1285,189 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
     return img
 
 
+def _vcm_bars(nums, s_conn, mis, beta, size):
+    """Every technique's VCM weight for one path: the k + 2 connections, then the k − 1 merges."""
+    fig = mpl_figure(size)
+    ax = fig.add_axes([0.13, 0.2, 0.84, 0.68])
+    k = nums["k"]
+    S = k + 2
+    w = np.concatenate([nums["vcm_weights"], nums["vcm_merge_weights"]])
+    xs = np.arange(S + k - 1, dtype=float)
+    xs[S:] += 0.5                                   # a little room between the two kinds
+    colors = [np.array(dr.CONNECTION if s == s_conn else (150, 150, 150)) / 255 for s in range(S)]
+    colors += [np.array(KERNEL) / 255] * (k - 1)
+    ax.bar(xs, w, color=colors, width=0.66, zorder=3)
+    for q, x in enumerate(xs):
+        if q < S and not nums["can_sample"][q]:
+            ax.text(x, 0.03, "cannot\nsample", ha="center", va="bottom", fontsize=10, color="0.45")
+            continue
+        v = w[q]
+        txt = f"{v:.3f}" if v >= 1e-3 else f"{v:.1e}"
+        ax.text(x, v + 0.025, txt, ha="center", va="bottom", fontsize=11, color="black",
+                fontweight="bold" if q == s_conn else "normal")
+    labels = [f"s={s}\nt={k + 1 - s}" for s in range(S)]
+    labels += [f"merge\nat {vertex_name(i)}" for i in range(1, k)]
+    ax.set_xticks(xs, labels, fontsize=11)
+    ax.set_ylim(0, 1.12)
+    ax.set_yticks([0, 0.5, 1])
+    ax.tick_params(axis="y", labelsize=11)
+    ax.set_ylabel("VCM weight", fontsize=12)
+    ax.set_title(f"weights of all {2 * k + 1} techniques for this path "
+                 f"({HEURISTIC_NAMES.get(mis, mis).split(' (')[0]})", fontsize=12, color="0.25")
+    ax.set_facecolor(np.array(BACKGROUND) / 255)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+    ax.grid(axis="y", color="0.88", zorder=0)
+    return mpl_image(fig)
+
+
+def _technique_colors(k, s_conn):
+    """Colours of the stacked weights: connections grey (the followed one dark), merges pink."""
+    greys = [(0.80, 0.80, 0.80), (0.62, 0.68, 0.80), (0.15, 0.15, 0.15), (0.86, 0.70, 0.55),
+             (0.55, 0.55, 0.55), (0.70, 0.70, 0.70), (0.45, 0.45, 0.45)]
+    conn = [greys[s % len(greys)] for s in range(k + 2)]
+    conn[s_conn] = (0.15, 0.15, 0.15)
+    pinks = [tuple(np.array(KERNEL) / 255 * (1 - f) + f) for f in np.linspace(0.0, 0.55, max(k - 1, 1))]
+    return conn, pinks[:k - 1]
+
+
+def _stacked(ax, x, conn, merge, k, s_conn, can_sample):
+    """Stack the weights of every technique (they sum to 1) against x."""
+    c_col, m_col = _technique_colors(k, s_conn)
+    layers, colors, names = [], [], []
+    for s in range(k + 2):
+        if can_sample[s]:
+            layers.append(conn[:, s])
+            colors.append(c_col[s])
+            names.append(f"s = {s}" + (" (the connection)" if s == s_conn else ""))
+    for q in range(k - 1):
+        layers.append(merge[:, q])
+        colors.append(m_col[q])
+        names.append(f"merge at {vertex_name(q + 1)}")
+    ax.stackplot(x, *layers, colors=colors, labels=names, linewidth=0.0)
+    ax.set_xscale("log")
+    ax.set_ylim(0, 1)
+    ax.set_xlim(x[0], x[-1])                        # in the order of the data (a shrinking edge)
+    ax.set_yticks([0, 0.5, 1])
+    ax.tick_params(labelsize=11)
+    ax.set_facecolor(np.array(BACKGROUND) / 255)
+    for side in ("top", "right"):
+        ax.spines[side].set_visible(False)
+
+
+def _vcm_sweep_plots(data, size):
+    """Upper: the weights of all techniques along the family as the edge shrinks (stacked);
+    lower: the same for the short path as the merging radius grows."""
+    sw, k, s = data["sweep"], data["k"], data["s"]
+    fig = mpl_figure(size)
+    ax = fig.add_axes([0.14, 0.62, 0.83, 0.34])
+    _stacked(ax, sw["r"], sw["vcm_weights"], sw["vcm_merge_weights"], k, s,
+             data["short"]["can_sample"])
+    ax.axvline(data["radius"], color="0.3", lw=1.0, ls=":")
+    ax.text(data["radius"] * 0.9, 0.97, f"‖{vertex_name(s - 1)} − {vertex_name(s)}‖ = r", fontsize=10,
+            color="0.2", va="top", ha="left")
+    ax.set_xlabel(f"connection length ‖{vertex_name(s - 1)} − {vertex_name(s)}‖ (r = {data['radius']:g})",
+                  fontsize=12)
+    ax.set_ylabel("VCM weights (stacked)", fontsize=12)
+    # the short path as the radius grows
+    nums, radii = data["short"], data["radius_sweep"]["radius"]
+    ax2 = fig.add_axes([0.14, 0.17, 0.83, 0.34])
+    _stacked(ax2, radii, data["radius_sweep"]["vcm_weights"],
+             data["radius_sweep"]["vcm_merge_weights"], k, s, nums["can_sample"])
+    ax2.axvline(data["radius"], color="0.3", lw=1.0, ls=":")
+    ax2.text(data["radius"] * 1.12, 0.97, f"r = {data['radius']:g}, as above", fontsize=10,
+             color="0.2", va="top", ha="left")
+    ax2.set_xlabel("merging radius r (the middle panel's path)", fontsize=12)
+    ax2.set_ylabel("VCM weights (stacked)", fontsize=12)
+    handles, labels = ax2.get_legend_handles_labels()
+    ax2.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.42, -0.2), ncol=3,
+               fontsize=10, frameon=False)
+    return mpl_image(fig)
+
+
+def mis_weights_vcm_figure(scene: Scene, data: dict) -> Image.Image:
+    """The slide 16 figure under VCM: the same long and short connection edges and the same
+    family of corner paths, every weight over the connections and the merges together."""
+    s, k = data["s"], data["k"]
+    mis, beta, radius, P = data["mis"], data["beta"], data["radius"], data["n_light"]
+    pw, ph = 560, 470
+    bar_h = 300
+    sweep_w = 560
+    gx = 30
+    W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
+    conn = f"{vertex_name(s - 1)}{vertex_name(s)}"
+    sub = [f"The paths of the bidirectional figure, now under vertex connection and merging (r = "
+           f"{radius:g}, N_L = {P}, η = 2r · N_L = {2 * radius * P:.3g}): beside the {k + 2} "
+           f"connections, merging at {vertex_name(1)} and at {vertex_name(2)} can build each path, "
+           f"and one MIS ({heuristic_name(mis, beta)}) weighs all {2 * k + 1}. Merging at xᵢ samples "
+           f"every edge (each sub-path its own) and pays with the kernel instead: its pdf is "
+           f"η p→(xᵢ) times that of the connection s = i. The short edge {conn} is still the "
+           f"connection's weak spot; merging at {vertex_name(2)} samples {vertex_name(2)} from "
+           f"{vertex_name(1)}, so it shares the 1 / ‖{vertex_name(1)} − {vertex_name(2)}‖ of the techniques "
+           f"that sample the edge and keeps its share as the edge shrinks, until the edge is shorter "
+           f"than r and the kernel is clipped by the corner. Merging takes over as r grows (below, right)."]
+    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
+    text_h = 104
+    H = y0 + 64 + ph + 10 + bar_h + text_h + 20
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    _title(draw, W, "High and low MIS weight with merging: who takes the short edge", sub)
+    dr.legend(draw, (32, y0 - 26), [("dot", dr.LIGHT_PATH, "light sub-path"),
+                                   ("dot", dr.CAMERA_PATH, "camera sub-path"),
+                                   ("dash", dr.CONNECTION, f"connection edge {conn}"),
+                                   ("line", KERNEL, "merging techniques' weights")], size=16)
+    f_t, f_n, f_txt, f_big = font(22, bold=True), font(16), font(17), font(19, bold=True)
+    cases = [("long", "A long connection edge"), ("short", "A very short connection edge")]
+    for ci, (key, title) in enumerate(cases):
+        x = 32 + ci * (pw + gx)
+        y = y0
+        nums = data[key]
+        draw.text((x, y), title, font=f_t, fill=INK)
+        draw.text((x, y + 32), f"the same path as in the bidirectional figure, r = {radius:g}",
+                  font=f_n, fill=(70, 70, 70))
+        if nums is None:
+            hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene", font(18))
+            continue
+        canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
+        dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
+                     labels=key == "long" or nums["r"] * tf.scale >= 40)
+        zoom = key == "short" and nums["r"] * tf.scale < 40
+        panel = _with_inset(scene, canvas, tf, nums, s) if zoom else dr.finish(canvas, tf)
+        img.paste(panel, (x, y + 64))
+        draw.rectangle((x, y + 64, x + pw - 1, y + 64 + ph - 1), outline=(205, 205, 200))
+        yb = y + 64 + ph + 10
+        img.paste(_vcm_bars(nums, s, mis, beta, (pw, bar_h)), (x, yb))
+        yt = yb + bar_h + 4
+        w_bpt, w = nums["weights"][s], nums["vcm_weights"][s]
+        m = nums["vcm_merge_weights"]
+        draw.text((x + 10, yt), f"‖{vertex_name(1)} − {vertex_name(2)}‖ = {nums['r']:.3g}", font=f_big,
+                  fill=INK)
+        draw.text((x + 10, yt + 30), f"w{dr.subscript('', s)}: {w_bpt:.3g} without merging, {w:.3g} with",
+                  font=f_txt, fill=INK)
+        draw.text((x + 10, yt + 56), "merging: " + ", ".join(
+            f"w(at {vertex_name(i)}) = {m[i - 1]:.3g}" for i in range(1, k)) +
+            f", together {m.sum():.0%}", font=f_txt, fill=INK)
+    x = 32 + 2 * (pw + gx)
+    y = y0
+    draw.text((x, y), "Along the family, and as r grows", font=f_t, fill=INK)
+    draw.text((x, y + 32), f"{vertex_name(1)} and {vertex_name(2)} slid into the corner; "
+              "then the short path, r varied" if data["sweep"] is not None else "", font=f_n,
+              fill=(70, 70, 70))
+    if data["sweep"] is None or data["radius_sweep"] is None:
+        hatch_box(img, (x, y + 64, x + sweep_w, y + 64 + ph), "no lit corner in view of the camera",
+                  font(18))
+    else:
+        img.paste(_vcm_sweep_plots(data, (sweep_w, ph + 10 + bar_h + 40)), (x, y + 64))
+        rs = data["radius_sweep"]
+        m = rs["vcm_merge_weights"].sum(axis=1)
+        over = rs["radius"][np.argmax(m > 0.5)] if np.any(m > 0.5) else None
+        yt = y + 64 + ph + 10 + bar_h + 44
+        text = (f"Merging carries half of the short path from r ≈ {over:.2g} on." if over is not None
+                else "Merging never carries half of the short path in this range of r.")
+        _paragraph(draw, (x + 10, yt), text, f_txt, sweep_w - 20)
+    return img
+
+
 def _outer_corners(a, b):
     """The two corner indices whose joining lines outline the zoom (they cross neither box)."""
     (ax0, ay0), (ax1, ay1) = a[0], a[2]
@@ -1083,6 +1599,7 @@ def _no_example(scene, length) -> str:
 
 def _write_vcm_figures(scene, sd, length, K, out, spp, seed, mis, beta, radius) -> list[Path]:
     """The VCM versions of the three figures (see :func:`write_technique_figures`)."""
+    from ..integrators.bpt import heuristic_code
     from ..integrators.vcm import render_vcm_lengths
 
     written = []
@@ -1090,6 +1607,21 @@ def _write_vcm_figures(scene, sd, length, K, out, spp, seed, mis, beta, radius) 
                              compiled=sd)
     p = out / "technique_table_vcm.png"
     technique_table(vcm, scene).save(p)
+    written.append(p)
+
+    heuristic = heuristic_code(mis, beta)
+    ex = example_path(scene, length, seed=seed + 1, mis=mis, beta=beta, compiled=sd)
+    p = out / "all_techniques_vcm.png"
+    if ex is None:
+        _nothing("All possible techniques: connections and merging", _no_example(scene, length)).save(p)
+    else:
+        nums = vcm_path_numbers(sd, ex, radius, seed + 1, heuristic, beta)
+        all_techniques_figure(scene, ex, mis, beta, vcm=nums, compiled=sd).save(p)
+    written.append(p)
+
+    data = mis_weights_vcm_data(scene, radius, seed=seed + 3, mis=mis, beta=beta, compiled=sd)
+    p = out / "mis_weights_vcm.png"
+    mis_weights_vcm_figure(scene, data).save(p)
     written.append(p)
     return written
 
