@@ -222,7 +222,7 @@ CAPTIONS = {
         "**MIS weights with merging (slide 16 again).** The long and the short connection edge and the "
         "family of corner paths of the figure above, weighed over the connections and the merges "
         "together: the connection's weight still falls with the edge, and merging keeps its share "
-        "along the family (it samples x₂ from x₁, like the techniques that sample the edge), until the "
+        "along the family (both merges sample the short edge, as s = 1 and s = 3 do), until the "
         "edge is shorter than r and the corner clips the kernel. Below right: the short path as the "
         "radius grows, where merging takes over.",
 }

@@ -1402,10 +1402,11 @@ def mis_weights_vcm_figure(scene: Scene, data: dict) -> Image.Image:
            f"and one MIS ({heuristic_name(mis, beta)}) weighs all {2 * k + 1}. Merging at xᵢ samples "
            f"every edge (each sub-path its own) and pays with the kernel instead: its pdf is "
            f"η p→(xᵢ) times that of the connection s = i. The short edge {conn} is still the "
-           f"connection's weak spot; merging at {vertex_name(2)} samples {vertex_name(2)} from "
-           f"{vertex_name(1)}, so it shares the 1 / ‖{vertex_name(1)} − {vertex_name(2)}‖ of the techniques "
-           f"that sample the edge and keeps its share as the edge shrinks, until the edge is shorter "
-           f"than r and the kernel is clipped by the corner. Merging takes over as r grows (below, right)."]
+           f"connection's weak spot. Both merges sample that edge (merging at {vertex_name(1)} traces it "
+           f"from {vertex_name(2)}, at {vertex_name(2)} from {vertex_name(1)}), so their pdfs grow like "
+           f"1 / ‖{vertex_name(1)} − {vertex_name(2)}‖ as those of s = 1 and s = 3 do, and they keep their "
+           f"share as the edge shrinks, until it is shorter than r and the corner clips the kernel. "
+           f"Merging takes over as r grows (below, right)."]
     y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
     text_h = 104
     H = y0 + 64 + ph + 10 + bar_h + text_h + 20
