@@ -106,7 +106,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--merge", type=float, default=None, metavar="R",
                    help="vertex connection and merging with radius R (scene units): write the "
                         "VCM versions (technique_table_vcm.png, all_techniques_vcm.png, "
-                        "mis_weights_vcm.png), the merging techniques beside the connections")
+                        "mis_weights_vcm.png; with mirrors or glass also "
+                        "all_techniques_vcm_specular.png), the merging techniques beside the "
+                        "connections")
     _mis_arguments(f)
     f.add_argument("--quiet", "-q", action="store_true", help="print nothing")
 

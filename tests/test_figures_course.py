@@ -30,7 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 MINE = {"vpl": ["vpl_splotches_glossy.png", "vpl_splotches_corners.png", "vpl_clamping.png"],
         "mis1d": ["mis1d.png"], "veach": ["veach_mis.png", "veach_mis_grid.png"],
         "techniques": ["technique_table.png", "all_techniques.png", "mis_weights.png",
-                       "technique_table_vcm.png", "all_techniques_vcm.png", "mis_weights_vcm.png"]}
+                       "technique_table_vcm.png", "all_techniques_vcm.png", "mis_weights_vcm.png",
+                       "all_techniques_vcm_pool.png"]}
 
 
 def run(*args, cwd=None, timeout=1800):

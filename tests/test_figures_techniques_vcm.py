@@ -14,10 +14,11 @@ from PIL import Image
 
 from flatland import compile_scene, load_scene
 from flatland.figures.techniques import (example_path, merge_geometry, mis_weights_vcm_data,
-                                        technique_table, vcm_path_numbers)
+                                        specular_example, technique_table, vcm_path_numbers,
+                                        write_specular_example)
 from flatland.kernels.diagnostics import sample_vcm_paths
 from flatland.kernels.mis import BALANCE, POWER
-from flatland.reference.mis import PathPdfs
+from flatland.reference.mis import PathPdfs, reference_vcm_weights
 from flatland.integrators.vcm import render_vcm_lengths
 from flatland.kernels.technique import DELTA_AT_MERGE_VERTEX
 import tomllib
@@ -198,6 +199,36 @@ def test_no_merging_at_a_specular_vertex_of_a_path():
             assert all_conn[i, s].sum() + all_merge[i, s, 1:3].sum() == pytest.approx(1.0)
             found += 1
     assert found >= 3
+
+
+def test_the_pools_caustic_path_merges_at_the_bottom_only(tmp_path):
+    """The diagram of the rule: a pool path with specular (water) and smooth (bottom) inner
+    vertices; the merges at the water get weight 0 and the technique model's reason, the
+    kernels' weights equal the reference's and sum to 1."""
+    scene = load_scene("pool")
+    sd = compile_scene(scene)
+    ex, v = specular_example(scene, 4, 0.01, seed=1, compiled=sd)
+    delta = ex["delta"]
+    assert delta[1:4].any() and not delta[1:4].all()
+    for q, i in enumerate(range(1, 4)):
+        reason = Technique.merge(4, i).why_not(delta, False, True)
+        assert bool(v["merge_can_sample"][q]) == (not delta[i])
+        assert v["merge_why_not"][q] == reason
+        if delta[i]:
+            assert v["merge_weights"][q] == 0 and reason == f"x{'₀₁₂₃₄'[i]} is specular: no merging there"
+    ref_c, ref_m = reference_vcm_weights(sd, ex["pos"], ex["seg"], ex["light"], BALANCE, 2.0,
+                                         radius=0.01)
+    assert np.allclose(v["weights"], ref_c, rtol=1e-9, atol=1e-15)
+    assert np.allclose(v["merge_weights"], ref_m, rtol=1e-9, atol=1e-15)
+    assert v["weights"].sum() + v["merge_weights"].sum() == pytest.approx(1.0)
+    # a connection that touches the water cannot build it: its weight is 0
+    assert np.all(v["weights"][~ex["can_sample"]] == 0)
+    p = write_specular_example(scene, 4, tmp_path, 0.01, seed=0)
+    assert p.name == "all_techniques_vcm_specular.png"
+    _not_blank(p)
+    # the Cornell box has no specular surface: no such path
+    cornell = load_scene("cornell")
+    assert specular_example(cornell, 4, 0.01) is None
 
 
 # --- slide 16 with merging ----------------------------------------------------------------

@@ -77,8 +77,11 @@ def _techniques(mod, out_dir, quick: bool, seed: int) -> dict:
     files = mod.write_technique_figures(scene, 4, out_dir, spp=spp, seed=seed)
     files += mod.write_technique_figures(scene, 4, out_dir, spp=spp, seed=seed,
                                          merge=TECHNIQUES_RADIUS)
+    files.append(mod.write_specular_example(load_scene("pool"), 4, out_dir, TECHNIQUES_RADIUS,
+                                            seed=seed, name="all_techniques_vcm_pool.png"))
     return {"files": [str(f) for f in files], "data": {"scene": "cornell", "length": 4, "spp": spp,
-                                                        "seed": seed, "radius": TECHNIQUES_RADIUS}}
+                                                        "seed": seed, "radius": TECHNIQUES_RADIUS,
+                                                        "specular_scene": "pool"}}
 
 
 FIGURES: list[FigureModule] = [
@@ -218,6 +221,13 @@ CAPTIONS = {
         "1D kernel's support of length 2r, magnified in the insets); every edge is importance sampled, "
         "and the price is the blur over 2r (a bias ∝ r²). No merging at a specular vertex. Every weight "
         "is a VCM weight from the kernels; they sum to 1.",
+    "all_techniques_vcm_pool.png":
+        "**No merging at a specular vertex.** The same diagram for a caustic path of the pool "
+        "(light → water → bottom → water → eye, k = 4): every connection touches the water, a delta, "
+        "and cannot build it (only s = 0, a camera path that hits the small lamp, can); of the merges, "
+        "the two at the water cannot either (a light vertex beside a mirror-like vertex arrives from a "
+        "direction it never sends on), and merging at the bottom, x₂, carries almost all of the path's "
+        "weight: where the caustic comes from under VCM. Every reason is the technique model's.",
     "mis_weights_vcm.png":
         "**MIS weights with merging (slide 16 again).** The long and the short connection edge and the "
         "family of corner paths of the figure above, weighed over the connections and the merges "

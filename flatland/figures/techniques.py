@@ -232,6 +232,67 @@ def vcm_path_numbers(sd, ex: dict, radius: float, seed: int, heuristic: int, bet
                 merge_length=ell, eta=ell * sd.cam_pixels)
 
 
+def specular_example(scene: Scene, length: int, radius: float, seed: int = 1, mis: str = "balance",
+                     beta: float = 2.0, compiled=None, pairs: int = 48) -> tuple | None:
+    """A path of ``length`` edges with specular and smooth inner vertices, under VCM: the
+    example that shows the non-specular rule (no merging at a mirror or a dielectric).
+
+    Samples sub-path pairs through every other pixel (``sample_vcm_paths``, stream
+    ``seed``), keeps the paths with at least one specular and one smooth inner vertex
+    and returns the one that reads best in a diagram (:func:`readability`) as
+    (ex, vcm): ``ex`` as :func:`example_path` gives it (``can_sample``, ``why_not``
+    from the technique model, ``weights`` the kernels' VCM weights of the connections),
+    ``vcm`` as :func:`vcm_path_numbers`; None if the scene has no such path.
+    """
+    from ..integrators.bpt import heuristic_code
+    from ..kernels.diagnostics import sample_vcm_paths
+    from ..reference.mis import PathPdfs, merge_support_length
+    from ..technique import techniques_of_length
+
+    from ..kernels.bsdf import is_delta
+
+    heuristic = heuristic_code(mis, beta)
+    sd = compiled if compiled is not None else compile_scene(scene)
+    k = length
+    specular = np.array([is_delta(sd, m) for m in sd.seg_mat], dtype=bool)
+    if not specular.any() or specular.all():
+        return None
+    best, best_clear = None, -np.inf
+    for px in range(0, sd.cam_pixels, 2):
+        pos, seg, value, light, _, _, all_conn, all_merge = sample_vcm_paths(
+            sd, k, px, seed, pairs, heuristic, float(beta), float(radius), True,
+            np.ones(k + 2, dtype=np.bool_))
+        for i, s in zip(*np.nonzero(value)):
+            if np.any(seg[i, s, 1:k] < 0):
+                continue
+            inner = specular[seg[i, s, 1:k]]
+            if inner.all() or not inner.any():
+                continue
+            clear = readability(pos[i, s])
+            if clear > best_clear:
+                best_clear = clear
+                best = (pos[i, s].copy(), seg[i, s].copy(), int(light[i, s]), int(px), int(i),
+                        int(s), all_conn[i, s].copy(), all_merge[i, s, 1:k].copy())
+    if best is None:
+        return None
+    pos, seg, light, px, i, s, w_conn, w_merge = best
+    path = PathPdfs(sd, pos, seg, light)
+    conn, merges = techniques_of_length(k), merging_techniques(k)
+    flags = (path.delta, path.point_light, path.pinhole)
+    ex = dict(k=k, pos=path.pos, seg=path.seg, light=path.light, weights=w_conn,
+              can_sample=np.array([t.can_sample(*flags) for t in conn], dtype=bool),
+              why_not=[t.why_not(*flags) for t in conn], delta=path.delta, sampled_by=s,
+              sampled_at=(px, i), readability=best_clear)
+    ell = np.array([merge_support_length(sd, int(path.seg[t.vertex]), path.pos[t.vertex], radius)
+                    for t in merges])
+    vcm = dict(radius=float(radius), n_light=int(sd.cam_pixels), weights=w_conn,
+               merge_weights=w_merge,
+               merge_can_sample=np.array([t.can_sample(*flags) for t in merges], dtype=bool),
+               merge_why_not=[t.why_not(*flags) for t in merges], merge_length=ell,
+               eta=ell * sd.cam_pixels)
+    return ex, vcm
+
+
 # --- the MIS figure's two paths and the shrinking edge --------------------------------
 
 def _point_on_segment(sd, p, tol):
@@ -831,12 +892,14 @@ def _fit(text, f, width):
 # =====================================================================================
 
 def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float, vcm: dict | None = None,
-                          compiled=None) -> Image.Image:
+                          compiled=None, title: str | None = None,
+                          note: str | None = None) -> Image.Image:
     """One path drawn once per technique, with its MIS weight.
 
-    ``vcm`` (from :func:`vcm_path_numbers`): the VCM version, the k − 1 merging
-    techniques in panels of their own under the connections, every weight a VCM weight
-    (one MIS over all 2k + 1); ``compiled`` is then the scene's SceneData."""
+    ``vcm`` (from :func:`vcm_path_numbers` or :func:`specular_example`): the VCM version,
+    the k − 1 merging techniques in panels of their own under the connections, every
+    weight a VCM weight (one MIS over all 2k + 1); ``compiled`` is then the scene's
+    SceneData.  ``title`` replaces the title, ``note`` is added to the subtitle."""
     k = ex["k"]
     S = k + 2
     cols = 3 if S <= 6 else 4
@@ -867,13 +930,15 @@ def all_techniques_figure(scene: Scene, ex: dict, mis: str, beta: float, vcm: di
         weights = vcm["weights"]
         m_rows = math.ceil((k - 1) / cols)
         m_head = 48
+    if note:
+        sub = [sub[0] + " " + note]
     y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 46
     row_step = head + ph + foot + 18
     H = y0 + nrows * row_step + 10 + (m_head + m_rows * row_step if m_rows else 0)
     img = Image.new("RGB", (W, H), BACKGROUND)
     draw = ImageDraw.Draw(img)
-    _title(draw, W, "All possible bidirectional techniques" if vcm is None else
-           "All possible techniques: connections and merging", sub)
+    _title(draw, W, title or ("All possible bidirectional techniques" if vcm is None else
+                              "All possible techniques: connections and merging"), sub)
     items = [("dot", dr.LIGHT_PATH, "vertex on a light sub-path"),
              ("dot", dr.CAMERA_PATH, "vertex on a camera sub-path"),
              ("line", (90, 90, 90), "sampled edge (arrow: direction of sampling)"),
@@ -1546,8 +1611,9 @@ def write_technique_figures(scene: Scene, length: int, out_dir, spp: int = 1024,
     ``merge`` = r (scene units) writes the VCM versions instead, with the merging
     techniques beside the connections: ``technique_table_vcm.png`` (from
     :func:`~flatland.integrators.vcm.render_vcm_lengths`, ``spp`` iterations),
-    ``all_techniques_vcm.png`` and ``mis_weights_vcm.png``.  Without it the figures are
-    the BPT ones, bit for bit.
+    ``all_techniques_vcm.png`` and ``mis_weights_vcm.png``, and, in a scene with mirrors
+    or glass, ``all_techniques_vcm_specular.png`` (:func:`write_specular_example`).
+    Without it the figures are the BPT ones, bit for bit.
     """
     from ..integrators.bpt import check_settings, heuristic_code, render_bpt
     from ..kernels.render import _threads
@@ -1624,7 +1690,45 @@ def _write_vcm_figures(scene, sd, length, K, out, spp, seed, mis, beta, radius) 
     p = out / "mis_weights_vcm.png"
     mis_weights_vcm_figure(scene, data).save(p)
     written.append(p)
+
+    # a scene with mirrors or glass: the same diagram for a path through them (the rule)
+    from ..kernels.bsdf import is_delta
+    specular = [is_delta(sd, m) for m in sd.seg_mat]
+    if any(specular) and not all(specular):
+        written.append(write_specular_example(scene, length, out, radius, seed=seed, mis=mis,
+                                              beta=beta))
     return written
+
+
+def write_specular_example(scene: Scene, length: int, out_dir, radius: float, seed: int = 0,
+                           mis: str = "balance", beta: float = 2.0,
+                           name: str = "all_techniques_vcm_specular.png") -> Path:
+    """Write the all-techniques diagram under VCM for a path with specular and smooth inner
+    vertices (:func:`specular_example`, stream seed + 1): the connections that touch a
+    specular vertex and the merges at one are greyed, with the technique model's words."""
+    from ..integrators.bpt import check_settings, heuristic_code
+    from ..integrators.vcm import check_merge_settings
+
+    check_settings(length, 1, seed)
+    heuristic_code(mis, beta)
+    sd = compile_scene(scene)
+    check_merge_settings(radius, 1.0, float(sd.scene_size))
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    p = out / name
+    found = specular_example(scene, length, radius, seed=seed + 1, mis=mis, beta=beta, compiled=sd)
+    title = f"All possible techniques of a path through a specular surface: {scene.name}"
+    if found is None:
+        _nothing(title, f"No sampled path of length {length} in {scene.name} has both specular and "
+                        f"smooth inner vertices: try another length or seed.").save(p)
+        return p
+    ex, vcm = found
+    spec = ", ".join(vertex_name(i) for i in range(1, length) if ex["delta"][i])
+    note = (f"Here {spec} {'is' if spec.count(',') == 0 else 'are'} specular (a mirror or glass): "
+            f"no connection can touch {'it' if spec.count(',') == 0 else 'them'} and no merge can be "
+            f"made there, so only the techniques drawn in colour can build this path.")
+    all_techniques_figure(scene, ex, mis, beta, vcm=vcm, compiled=sd, title=title, note=note).save(p)
+    return p
 
 
 def _nothing(title, text):
