@@ -134,6 +134,9 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--technique", "-s", type=int, default=None,
                    help="show the paths of technique s only (default: all)")
     i.add_argument("--pixels", type=int, default=None, help="override the camera's pixel count")
+    i.add_argument("--merge", type=float, default=None, metavar="R",
+                   help="start with vertex connection and merging (VCM), merging radius R "
+                        "(scene units); the key m turns it on and off")
     _mis_arguments(i)
     i.add_argument("--screenshot", default=None, metavar="FILE",
                    help="render headless, save a .png and exit")

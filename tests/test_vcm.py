@@ -80,7 +80,7 @@ def test_fast_vcm_weights_equal_the_slow_reference(name):
         for estimator, enabled in (("vcm", np.ones(S, bool)), ("bpm", np.arange(S) == 0)):
             for pixel in range(0, sd.cam_pixels, 3):
                 for h, code in HEURISTICS.items():
-                    pos, seg, value, light, w_conn, w_merge, all_conn, all_merge = sample_vcm_paths(
+                    pos, seg, value, light, w_conn, w_merge, all_conn, all_merge, _ = sample_vcm_paths(
                         sd, k, pixel, 23, 30, code, 2.0, radius, True, enabled)
                     for i, s in zip(*np.nonzero(value)):
                         ref_c, ref_m = reference_vcm_weights(sd, pos[i, s], seg[i, s], light[i, s], code,

@@ -13,7 +13,8 @@ click a strip pixel to select it (a technique's rows, or their label, also selec
 technique; the combined strip selects all of them); drag a light; scroll over a light
 (or the light-size slider) to resize it, over the other sliders to step them; n / →
 and p / ← for the next and previous path; ] / [ for the pixel to the right / left;
-0 … 9 select technique s, a all of them; e re-exposes the strips.
+0 … 9 select technique s, a all of them; e re-exposes the strips; m turns VCM (vertex
+merging, radius ``merge=`` or --merge R) on and off.
 
 matplotlib's own keys would clash (p is its pan mode, after which dragging pans the
 scene; ← / → are back / forward): for this figure the inspector disconnects
@@ -521,6 +522,8 @@ class Inspector:
             self.view.white = None
         elif key == "b":
             self.toggle_backdrop()
+        elif key == "m":
+            st.toggle_vcm()
         elif key == "a":
             st.set_technique(None)
         elif key is not None and len(key) == 1 and key.isdigit():
@@ -741,7 +744,8 @@ def inspect(scene, length: int = 3, *, technique=None, mis: str = "balance", spp
 
     ``length``: the path length k; ``technique``: s, or None for every technique;
     ``spp``: the sample count the progressive render refines to; ``options``: those of
-    :class:`Inspector` (``figsize``, ``max_length``, ``paths_per_technique`` …).
+    :class:`Inspector` (``figsize``, ``max_length``, ``paths_per_technique``, ``merge``: a
+    merging radius, to start with VCM on …).
     """
     if _inline():
         print("flatland.inspect: the inline backend draws a still picture; type "
@@ -757,12 +761,13 @@ def inspect(scene, length: int = 3, *, technique=None, mis: str = "balance", spp
 
 def screenshot(scene, path, length: int = 3, spp: int = 256, pixel=None, technique=None,
                mis: str = "balance", seed: int = 0, size=(1920, 1080), beta: float = 2.0,
-               dpi: float = 100) -> Inspector:
+               dpi: float = 100, merge: float | None = None) -> Inspector:
     """Render headless to ``spp``, select a pixel (default: one with paths of every technique
-    that can sample the scene), save a ``size`` = (width, height) px PNG."""
+    that can sample the scene), save a ``size`` = (width, height) px PNG.  ``merge``: VCM
+    with that merging radius."""
     ins = Inspector(scene, length=length, spp=spp, seed=seed, mis=mis, beta=beta,
                     technique=technique, pixel=pixel, live=False,
-                    figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+                    figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi, merge=merge)
     ins.refine()
     if pixel is None:
         ins.state.select_pixel(ins.state.suggest_pixel())
@@ -775,7 +780,7 @@ def run(args) -> int:
     """``flatland inspect``: open the window, or save a screenshot with --screenshot.
 
     ``args`` carries the options that flatland/cli.py defines for ``inspect``: scene,
-    length, spp, seed, pixel, technique, pixels, mis, beta, screenshot.
+    length, spp, seed, pixel, technique, pixels, mis, beta, merge, screenshot.
     """
     from .. import load_scene
 
@@ -785,12 +790,13 @@ def run(args) -> int:
     if args.pixels is not None:
         scene = scene.with_camera(pixels=args.pixels)
     options = dict(length=args.length, spp=args.spp, seed=args.seed, mis=args.mis, beta=args.beta,
-                   technique=args.technique, pixel=args.pixel)
+                   technique=args.technique, pixel=args.pixel, merge=args.merge)
     if args.screenshot:
         plt.switch_backend("Agg")
         ins = screenshot(scene, args.screenshot, **options)
         st = ins.state
-        print(f"wrote {args.screenshot}: {scene.name}, length {st.length}, pixel {st.pixel}, "
+        vcm = f", VCM r = {st.merge_radius:g}" if st.vcm else ""
+        print(f"wrote {args.screenshot}: {scene.name}, length {st.length}{vcm}, pixel {st.pixel}, "
               f"{st.rendered_spp} spp (first pass {st.first_render_seconds:.3f} s)")
         ins.close()
         return 0

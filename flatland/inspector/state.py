@@ -52,15 +52,22 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..technique import can_sample_scene, techniques_of_length
+from ..technique import (Technique, all_techniques, can_sample_scene, merge_scene_obstacles,
+                         merging_techniques, techniques_of_length)
 from ..errors import SceneError
 from ..integrators.bpt import TechniqueImages, heuristic_code, render_techniques
+from ..integrators.vcm import VCMImages, check_merge_settings, render_vcm
 from ..kernels.technique import CAN_SAMPLE
 from ..path_class import ClassSums, PathClasses, scene_letters
 from ..scene import Material, PointLight, Scene, Shape, compile_scene
 
 #: at most this many pixel samples (pixels × spp) in one progressive pass
 MAX_PASS_SAMPLES = 1 << 15
+#: the merging radius VCM is switched on with when none was given, × the scene's size
+#: (the diagonal of its bounding box)
+DEFAULT_MERGE_FRACTION = 0.005
+#: the most merges of one pixel kept for choosing the paths shown (beyond: counted only)
+MAX_MERGES = 16384
 
 
 def pass_seed(seed: int, i: int) -> int:
@@ -213,6 +220,18 @@ class SamplePath:
     ``counts[s']`` is the sample count n_{s'} the heuristics use (P for t ≤ 1, else 1);
     ``weights`` are the weights of the chosen heuristic from those pdfs,
     ``fast_weights`` the renderer's (kernels/mis.py), which should agree.
+
+    Under VCM (``radius`` set) the path has weights for the merges too: ``merge_pdfs[q]``
+    is p_{M,i}(x̄) = ℓ_r(x_i) · p→(x_i) · p_i(x̄) of merging at x_i, i = q + 1, with
+    ``merge_can_sample``, ``merge_counts`` (N_L = P), ``merge_weights`` and
+    ``merge_fast_weights``; Σ weights + Σ merge_weights = 1.  A path *made by merging*
+    at x_i (``merged``) has s = i (the technique model's convention): x_0 … x_{i−1} from
+    the light sub-path, whose vertex y_i (``light_end``) fell within r of the camera
+    vertex x_i on x_i's segment; ``support`` holds the ends of that kernel support (the
+    part of the segment within r of x_i); its ``value`` is f_j(x̄)/p_{M,i}(x̄), N_L times
+    the renderer's estimate of this one merge (which divides by N_L, as light tracing
+    divides by P); its densities p→(x_i), p←(x_{i−2}) are those the light walk recorded
+    (docs/vertex_merging.md).
     """
 
     s: int
@@ -228,15 +247,55 @@ class SamplePath:
     counts: np.ndarray
     weights: np.ndarray
     fast_weights: np.ndarray
+    radius: float | None = None
+    merged: bool = False
+    merge_pdfs: np.ndarray | None = None
+    merge_can_sample: np.ndarray | None = None
+    merge_counts: np.ndarray | None = None
+    merge_weights: np.ndarray | None = None
+    merge_fast_weights: np.ndarray | None = None
+    light_end: np.ndarray | None = None
+    support: np.ndarray | None = None
 
     @property
     def t(self) -> int:
         return self.k + 1 - self.s
 
     @property
+    def technique(self) -> Technique:
+        """The technique that built the path (a connection, or merging at x_s)."""
+        return Technique.merge(self.k, self.s) if self.merged else Technique(self.k, self.s)
+
+    @property
     def weight(self) -> float:
         """w_s(x̄), the weight of the technique that built the path."""
+        if self.merged:
+            return float(self.merge_weights[self.s - 1])
         return float(self.weights[self.s])
+
+    @property
+    def fast_weight(self) -> float:
+        """The renderer's weight of the technique that built the path."""
+        if self.merged:
+            return float(self.merge_fast_weights[self.s - 1])
+        return float(self.fast_weights[self.s])
+
+    def rows(self) -> list[dict]:
+        """One row per technique of the path's length that the render runs (connections,
+        then, under VCM, the merges): technique, pdf p(x̄) (0 where it cannot sample the
+        path), can_sample, count n, weight w(x̄), fast_weight (the renderer's; NaN where
+        not computed).  Σ weight = 1."""
+        out = [dict(technique=Technique(self.k, q), pdf=float(self.pdfs[q]),
+                    can_sample=bool(self.can_sample[q]), count=int(self.counts[q]),
+                    weight=float(self.weights[q]), fast_weight=float(self.fast_weights[q]))
+               for q in range(self.k + 2)]
+        if self.merge_pdfs is not None:
+            out += [dict(technique=Technique.merge(self.k, q + 1), pdf=float(self.merge_pdfs[q]),
+                         can_sample=bool(self.merge_can_sample[q]), count=int(self.merge_counts[q]),
+                         weight=float(self.merge_weights[q]),
+                         fast_weight=float(self.merge_fast_weights[q]))
+                    for q in range(self.k - 1)]
+        return out
 
     @property
     def weighted(self) -> float:
@@ -245,6 +304,9 @@ class SamplePath:
 
     @property
     def light_vertices(self) -> np.ndarray:
+        """The light sub-path as walked: x_0 … x_{s−1}, and for a merge its own y_i beside x_i."""
+        if self.merged:
+            return np.vstack([self.positions[:self.s], self.light_end[None, :]])
         return self.positions[:self.s]
 
     @property
@@ -253,8 +315,8 @@ class SamplePath:
 
     @property
     def connection(self) -> np.ndarray | None:
-        """The connection edge [x_{s−1}, x_s], or None (s = 0, t = 0)."""
-        if 1 <= self.s <= self.k:
+        """The connection edge [x_{s−1}, x_s], or None (s = 0, t = 0, a merge)."""
+        if 1 <= self.s <= self.k and not self.merged:
             return self.positions[self.s - 1:self.s + 1]
         return None
 
@@ -267,6 +329,8 @@ class PixelPaths:
     contribute to the pixel, of which ``paths[s]`` were kept (see compute_pixel_paths).
     ``complete`` False: a technique that can sample the scene found none yet, and the
     larger batch is still to be drawn.
+    Under VCM (``radius`` set), ``iterations`` VCM iterations (each of P light sub-paths)
+    gave ``merge_found[i]`` merges at x_i, of which ``merge_paths[i]`` were kept.
     """
 
     pixel: int
@@ -278,9 +342,41 @@ class PixelPaths:
     found: dict[int, int] = field(default_factory=dict)   # paths each technique found
     choose: str = "contribution"
     complete: bool = True      # False: the first batch only (compute_pixel_paths' escalate)
+    radius: float | None = None
+    iterations: int = 0
+    merge_paths: dict[int, list[SamplePath]] = field(default_factory=dict)
+    merge_found: dict[int, int] = field(default_factory=dict)
 
     def all(self) -> list[SamplePath]:
-        return [p for s in sorted(self.paths) for p in self.paths[s]]
+        return [p for s in sorted(self.paths) for p in self.paths[s]] + \
+            [p for i in sorted(self.merge_paths) for p in self.merge_paths[i]]
+
+    def of(self, technique: Technique) -> list[SamplePath]:
+        """The kept paths of one technique (a connection or a merge)."""
+        if technique.is_merge:
+            return list(self.merge_paths.get(technique.vertex, []))
+        return list(self.paths.get(technique.s, []))
+
+    def found_by(self, technique: Technique) -> int:
+        """How many paths (or merges) of that technique reached the pixel."""
+        if technique.is_merge:
+            return self.merge_found.get(technique.vertex, 0)
+        return self.found.get(technique.s, 0)
+
+
+def _choose(hits: np.ndarray, value: np.ndarray, per_technique: int, choose: str, seed: int,
+            pixel: int, key: int) -> np.ndarray:
+    """Which of a technique's ``hits`` (indices, in the order drawn) to keep: resampled ∝
+    |value| without replacement (``"contribution"``, from a generator seeded by (seed,
+    pixel, key)), or the first ones (``"first"``)."""
+    if choose == "contribution" and len(hits) > per_technique:
+        rng = np.random.default_rng([int(seed), int(pixel), int(key)])
+        share = np.abs(value)
+        share = share / share.sum() if share.sum() > 0 else None
+        hits = np.sort(rng.choice(hits, size=per_technique, replace=False, p=share))
+    elif choose not in ("contribution", "first"):
+        raise SceneError("paths", f"unknown path choice {choose!r}: 'contribution' or 'first'")
+    return hits[:per_technique]
 
 
 def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: float,
@@ -330,14 +426,7 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
     for s in range(S):
         hits = np.flatnonzero((value[:, s] != 0) & (splat[:, s] == pixel))
         found[s] = len(hits)
-        if choose == "contribution" and len(hits) > per_technique:
-            rng = np.random.default_rng([int(seed), int(pixel), s])
-            share = np.abs(value[hits, s])
-            share = share / share.sum() if share.sum() > 0 else None
-            hits = np.sort(rng.choice(hits, size=per_technique, replace=False, p=share))
-        elif choose not in ("contribution", "first"):
-            raise SceneError("paths", f"unknown path choice {choose!r}: 'contribution' or 'first'")
-        for i in hits[:per_technique]:
+        for i in _choose(hits, value[hits, s], per_technique, choose, seed, pixel, s):
             pdf = PathPdfs(sd, pos[i, s], seg[i, s], light[i, s])
             able = np.array([pdf.can_sample(q) for q in range(S)])
             pdfs = np.array([pdf.technique_pdf(q) for q in range(S)])
@@ -349,6 +438,118 @@ def compute_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: 
                 fast_weights=weights_all[i, s].copy()))
     return PixelPaths(pixel=pixel, length=k, mis=mis, beta=float(beta), pairs=pairs, paths=out,
                       found=found, choose=choose, complete=complete)
+
+
+def merge_support(sd, seg: int, point, radius: float) -> np.ndarray:
+    """The ends [2, 2] of the merging kernel's support around ``point`` on segment ``seg``:
+    the part of the segment within ``radius`` of it, clipped at the segment's ends (its
+    length is ℓ_r of kernels/merging.py, ``merge_length``)."""
+    a, b = np.asarray(sd.seg_a[seg], float), np.asarray(sd.seg_b[seg], float)
+    p = np.asarray(point, float)
+    e = (b - a) / np.hypot(*(b - a))
+    return np.array([p - min(radius, float(np.hypot(*(p - a)))) * e,
+                     p + min(radius, float(np.hypot(*(p - b)))) * e])
+
+
+def _vcm_path_weights(sd, path, heuristic, beta, radius):
+    """(pdfs [k+2], can_sample, merge_pdfs [k−1], merge_can_sample, weights, merge_weights)
+    of a path from its densities (a PathPdfs), by the slow reference's definitions."""
+    from ..reference.mis import reference_vcm_weights
+    k = path.k
+    pdfs = np.array([path.technique_pdf(q) for q in range(k + 2)])
+    able = np.array([path.can_sample(q) for q in range(k + 2)])
+    mpdfs = np.array([path.merge_pdf(i, radius) for i in range(1, k)])
+    mable = np.array([path.can_merge(i) for i in range(1, k)], dtype=bool)
+    w, mw = reference_vcm_weights(sd, path.pos, path.seg, path.light, heuristic, beta,
+                                  radius=radius, path=path)
+    return pdfs, able, mpdfs, mable, np.asarray(w, float), np.asarray(mw, float)
+
+
+def compute_vcm_pixel_paths(sd, length: int, pixel: int, seed: int, mis: str, beta: float,
+                            radius: float, per_technique: int = 3, pairs: int | None = None,
+                            max_pairs: int = 16384, can_sample=None, can_merge=None,
+                            choose: str = "contribution", escalate: bool = True) -> PixelPaths:
+    """:func:`compute_pixel_paths` under VCM with merging radius ``radius``: the same
+    connection paths (the same streams), weighed over connections and merges, and the
+    merges that land in ``pixel``.
+
+    Merges come from VCM iterations 0, 1, … (kernels/diagnostics.py,
+    ``sample_merge_paths``: the pixel's camera sub-path against all P light sub-paths of
+    the iteration, as the renderer merges them), as many iterations as make about
+    ``pairs`` light sub-paths (at least 4), and, while a merge that ``can_merge`` (a bool
+    per i = 1 … k−1) found none, about ``max_pairs``.  Which are kept: as for the
+    connections (``choose``), resampled ∝ f/p_M.  Every weight is the slow reference's
+    (reference/mis.py, ``reference_vcm_weights``) beside the renderer's, with N_L = P.
+    ``escalate=False``: the first batches only (``complete`` says whether that was all).
+    """
+    from ..kernels.diagnostics import sample_merge_paths, sample_vcm_paths
+    from ..reference.mis import PathPdfs
+
+    heuristic = heuristic_code(mis, beta)
+    k, P = length, int(sd.cam_pixels)
+    S = k + 2
+    wanted = np.ones(S, bool) if can_sample is None else np.asarray(can_sample, bool)
+    mwanted = np.ones(k - 1, bool) if can_merge is None else np.asarray(can_merge, bool)
+    if pairs is None:
+        pairs = int(min(max(8 * P, 1024), 4096))
+    pairs = min(pairs, max(max_pairs, 1))
+    enabled = np.ones(S, dtype=np.bool_)
+    while True:
+        pos, seg, value, light, _, _, all_conn, all_merge, splat = sample_vcm_paths(
+            sd, k, pixel, seed, pairs, heuristic, float(beta), float(radius), True, enabled)
+        hit = (value != 0) & (splat == pixel)
+        complete = bool((hit.any(axis=0) | ~wanted).all()) or pairs >= max_pairs
+        if complete or not escalate:
+            break
+        pairs = max_pairs
+    iterations = max(4, -(-pairs // P))
+    while True:
+        (mpos, mseg, mlight, mvert, ypos, mvalue, mweight, mconn, mmerge, mfwd, mrev, _, _, _,
+         n_found) = sample_merge_paths(sd, k, pixel, seed, iterations, heuristic, float(beta),
+                                       float(radius), enabled, MAX_MERGES)
+        m = min(int(n_found), MAX_MERGES)
+        have = np.array([(mvert[:m] == i).any() for i in range(1, k)], dtype=bool)
+        merged_all = bool((have | ~mwanted).all()) or iterations * P >= max_pairs
+        if merged_all or not escalate:
+            complete = complete and merged_all
+            break
+        iterations = max(iterations + 1, -(-max_pairs // P))
+    counts = np.array([tq.sample_count(P) for tq in techniques_of_length(k)], dtype=np.int64)
+    mcounts = np.array([tq.sample_count(P) for tq in merging_techniques(k)], dtype=np.int64)
+    out, found = {s: [] for s in range(S)}, {}
+    for s in range(S):
+        hits = np.flatnonzero(hit[:, s])
+        found[s] = len(hits)
+        for i in _choose(hits, value[hits, s], per_technique, choose, seed, pixel, s):
+            path = PathPdfs(sd, pos[i, s], seg[i, s], light[i, s])
+            pdfs, able, mpdfs, mable, w, mw = _vcm_path_weights(sd, path, heuristic, beta, radius)
+            out[s].append(SamplePath(
+                s=s, k=k, index=int(i), positions=pos[i, s].copy(), segments=seg[i, s].copy(),
+                light=int(light[i, s]), value=float(value[i, s]), splat_pixel=int(splat[i, s]),
+                pdfs=pdfs, can_sample=able, counts=counts, weights=w,
+                fast_weights=all_conn[i, s].copy(), radius=float(radius), merge_pdfs=mpdfs,
+                merge_can_sample=mable, merge_counts=mcounts, merge_weights=mw,
+                merge_fast_weights=all_merge[i, s, 1:k].copy()))
+    merges, merge_found = {i: [] for i in range(1, k)}, {}
+    for i in range(1, k):
+        hits = np.flatnonzero(mvert[:m] == i)
+        merge_found[i] = len(hits)
+        # f/p_M of one merge: N_L × the renderer's estimate, which divides by N_L
+        for q in _choose(hits, mvalue[hits], per_technique, choose, seed, pixel, S + i):
+            path = PathPdfs(sd, mpos[q], mseg[q], mlight[q]).merged_at(i, mfwd[q], mrev[q])
+            pdfs, able, mpdfs, mable, w, mw = _vcm_path_weights(sd, path, heuristic, beta, radius)
+            merges[i].append(SamplePath(
+                s=i, k=k, index=int(q), positions=mpos[q].copy(), segments=mseg[q].copy(),
+                light=int(mlight[q]), value=float(mvalue[q]) * P, splat_pixel=int(pixel),
+                pdfs=pdfs, can_sample=able, counts=counts, weights=w,
+                fast_weights=mconn[q].copy(), radius=float(radius), merged=True,
+                merge_pdfs=mpdfs, merge_can_sample=mable, merge_counts=mcounts,
+                merge_weights=mw, merge_fast_weights=mmerge[q, 1:k].copy(),
+                light_end=ypos[q].copy(),
+                support=merge_support(sd, int(mseg[q, i]), mpos[q, i], radius)))
+    return PixelPaths(pixel=pixel, length=k, mis=mis, beta=float(beta), pairs=pairs, paths=out,
+                      found=found, choose=choose, complete=complete, radius=float(radius),
+                      iterations=iterations, merge_paths=merges, merge_found=merge_found)
 
 
 # ---------------------------------------------------------------------------------
@@ -374,10 +575,12 @@ class _Accumulator:
     classes: list = field(default_factory=list)   # (spp, PathClasses) of each pass
 
     KEYS = ("unweighted", "weighted", "image")
+    MERGE_KEYS = ("merge_unweighted", "merge_weighted")
 
     def add(self, r: TechniqueImages):
         n = r.spp
-        for key in self.KEYS:
+        keys = self.KEYS + (self.MERGE_KEYS if isinstance(r, VCMImages) else ())
+        for key in keys:
             m, e = getattr(r, key), getattr(r, key + "_stderr")
             if key not in self.sums:
                 self.sums[key] = [n * m, (n * e) ** 2]
@@ -395,7 +598,7 @@ class _Accumulator:
     def result(self, seed: int, passes: int) -> TechniqueImages:
         f, N = self.first, self.n
         est = {key: (s / N, np.sqrt(q) / N) for key, (s, q) in self.sums.items()}
-        return TechniqueImages(
+        common = dict(
             scene=f.scene, length=f.length, spp=N, seed=seed, s=f.s, t=f.t,
             unweighted=est["unweighted"][0], unweighted_stderr=est["unweighted"][1],
             weighted=est["weighted"][0], weighted_stderr=est["weighted"][1],
@@ -403,6 +606,15 @@ class _Accumulator:
             obstacle=f.obstacle,
             samples=self.samples, mis=f.mis, beta=f.beta, seconds=self.seconds,
             extra=dict(passes=passes), classes=self._combined_classes())
+        if not isinstance(f, VCMImages):
+            return TechniqueImages(**common)
+        return VCMImages(
+            **common, merge_vertex=f.merge_vertex,
+            merge_unweighted=est["merge_unweighted"][0],
+            merge_unweighted_stderr=est["merge_unweighted"][1],
+            merge_weighted=est["merge_weighted"][0], merge_weighted_stderr=est["merge_weighted"][1],
+            merge_can_sample=f.merge_can_sample, merge_obstacle=f.merge_obstacle, radius=f.radius,
+            radius_final=f.radius_final, alpha=f.alpha, estimator=f.estimator)
 
     def _combined_classes(self):
         """The passes' path classes as one (made again only when a pass was added)."""
@@ -425,12 +637,23 @@ class InspectorState:
     pass (default: 256 pixel samples in all, at least 1 per pixel).  ``lights`` are
     the movable lights (:class:`LightSpec`), ``light_shapes`` the indices of the base
     scene's shapes that they replace (the view draws the others as the static scene).
+
+    VCM.  ``merge``: a merging radius (scene units) turns vertex connection and merging
+    on (:func:`flatland.integrators.vcm.render_vcm`, a fixed radius): the passes are VCM
+    iterations, :meth:`images` a :class:`~flatland.integrators.vcm.VCMImages`, the
+    techniques (:attr:`techniques`) the k + 2 connections and the k − 1 merges, and a
+    pixel's paths include its merges (:func:`compute_vcm_pixel_paths`).  :meth:`set_vcm`
+    turns it off and on again (:attr:`merge_radius` is kept; without ``merge`` it is
+    ``DEFAULT_MERGE_FRACTION`` × the scene's size).  With VCM off everything is BPT's, as
+    if it had never been on.  ``technique`` may then also be a merging technique
+    (``Technique.merge(k, i)``); the path classes are not split under VCM.
     """
 
     def __init__(self, scene: Scene, length: int = 3, technique: int | None = None,
                  mis: str = "balance", spp: int = 1024, seed: int = 0, beta: float = 2.0,
                  first_spp: int | None = None, pixel: int | None = None,
-                 paths_per_technique: int = 3, max_pairs: int = 16384):
+                 paths_per_technique: int = 3, max_pairs: int = 16384,
+                 merge: float | None = None):
         heuristic_code(mis, beta)
         self.base_scene = scene
         self.lights, self.light_shapes = _light_specs(scene)
@@ -447,6 +670,9 @@ class InspectorState:
         self.scene_revision = 0    # bumped whenever the scene (a light) changes
         self._rebuild_scene(initial=True)
         P = self.sd.cam_pixels
+        self.vcm = merge is not None
+        self.merge_radius = self._check_radius(
+            DEFAULT_MERGE_FRACTION * float(self.sd.scene_size) if merge is None else merge)
         self.length = self._check_length(length)
         self.spp = self._check_spp(spp)
         self.technique = self._check_technique(technique)
@@ -479,9 +705,23 @@ class InspectorState:
             raise SceneError("spp", f"samples per pixel must be a whole number ≥ 1, got {n!r}")
         return int(n)
 
+    def _check_radius(self, r):
+        check_merge_settings(r, 1.0, float(self.sd.scene_size))
+        return float(r)
+
     def _check_technique(self, s):
         if s is None:
             return None
+        if isinstance(s, Technique):
+            if s.length != self.length:
+                raise SceneError("technique", f"{s.label} is of length {s.length}, the inspector "
+                                 f"shows length {self.length}")
+            if not s.is_merge:
+                return int(s.s)
+            if not self.vcm:
+                raise SceneError("technique", f"{s.label}: merging runs only under VCM "
+                                 "(set_vcm(True), the key m, or --merge R)")
+            return s
         if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or not 0 <= s <= self.length + 1:
             raise SceneError("technique", f"must be a whole number in 0 … {self.length + 1} "
                              f"(length {self.length}), or None for every technique, got {s!r}")
@@ -516,14 +756,43 @@ class InspectorState:
         self._pixel_paths = None
         self.revision += 1
 
+    @property
+    def techniques(self) -> tuple[Technique, ...]:
+        """The techniques the render runs, in the order the strips and tables show them:
+        the k + 2 connections, then under VCM the k − 1 merges."""
+        return all_techniques(self.length) if self.vcm else techniques_of_length(self.length)
+
     def set_length(self, k: int):
         k = self._check_length(k)
         if k != self.length:
             self.length = k
-            if self.technique is not None and self.technique > k + 1:
+            tq = self.technique
+            if isinstance(tq, Technique):        # merging at x_i: kept while i < k
+                self.technique = Technique.merge(k, tq.vertex) if tq.vertex < k else None
+            elif tq is not None and tq > k + 1:
                 self.technique = None
             self._path_index = None
             self._reset()
+
+    def set_vcm(self, on: bool, radius: float | None = None):
+        """VCM on (with ``radius``, or the current :attr:`merge_radius`) or off (BPT)."""
+        if radius is not None:
+            radius = self._check_radius(radius)
+        on = bool(on)
+        changed = on != self.vcm or (on and radius is not None and radius != self.merge_radius)
+        if radius is not None:
+            self.merge_radius = radius
+        if not changed:
+            return
+        self.vcm = on
+        if not on and isinstance(self.technique, Technique):
+            self.technique = None
+        self._path_index = None
+        self._reset()
+
+    def toggle_vcm(self):
+        """Key m: VCM on / off."""
+        self.set_vcm(not self.vcm)
 
     def set_technique(self, s: int | None):
         self.technique = self._check_technique(s)
@@ -625,8 +894,12 @@ class InspectorState:
             return False
         n, seed = self._schedule[i], pass_seed(self.seed, i)
         start = time.perf_counter()
-        r = render_techniques(self.scene, self.length, n, seed, self.mis, self.beta,
-                              compiled=self.sd, classes=self.split_by_class)
+        if self.vcm:
+            r = render_vcm(self.scene, self.length, n, seed, radius=self.merge_radius,
+                           mis=self.mis, beta=self.beta, compiled=self.sd)
+        else:
+            r = render_techniques(self.scene, self.length, n, seed, self.mis, self.beta,
+                                  compiled=self.sd, classes=self.split_by_class)
         seconds = time.perf_counter() - start
         self._acc.add(r)
         self.passes.append(PassRecord(spp=n, seed=seed, seconds=seconds))
@@ -658,6 +931,25 @@ class InspectorState:
         if not self.passes:
             self.step()
         return self._acc.result(self.seed, len(self.passes))
+
+    def technique_rows(self, images=None) -> list[dict]:
+        """One row per technique of :attr:`techniques`, what the strips and the pixel table
+        show: technique, unweighted [P] and its stderr, weighted [P], share [P] (weighted ÷
+        the combined image; the shares of a pixel sum to 1 over the rows), can_sample,
+        why_not (None where it can sample the scene)."""
+        im = images or self.images()
+        shares = im.shares
+        rows = [dict(technique=tq, unweighted=im.unweighted[q], unweighted_stderr=im.unweighted_stderr[q],
+                     weighted=im.weighted[q], share=shares[q], can_sample=bool(im.can_sample[q]),
+                     why_not=why)
+                for q, (tq, why) in enumerate(zip(techniques_of_length(self.length), im.why_not))]
+        if isinstance(im, VCMImages):
+            mshares = im.merge_shares
+            rows += [dict(technique=tq, unweighted=im.merge_unweighted[q],
+                          unweighted_stderr=im.merge_unweighted_stderr[q], weighted=im.merge_weighted[q],
+                          share=mshares[q], can_sample=bool(im.merge_can_sample[q]), why_not=why)
+                     for q, (tq, why) in enumerate(zip(merging_techniques(self.length), im.merge_why_not))]
+        return rows
 
     @property
     def split_by_class(self) -> bool:
@@ -698,15 +990,23 @@ class InspectorState:
         With ``quick_paths`` set (a live inspector), a search that needs the larger batch
         of sub-path pairs stops after the first one and the result says ``complete=False``
         until :meth:`complete_pixel_paths`; otherwise the search is whole at once.  Both
-        end with the same paths.
+        end with the same paths.  Under VCM the merges too (:func:`compute_vcm_pixel_paths`).
         """
         pp = self._pixel_paths
         if pp is None or not (pp.complete or self.quick_paths):
-            self._pixel_paths = compute_pixel_paths(
-                self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
-                self.paths_per_technique, max_pairs=self.max_pairs,
-                can_sample=can_sample_scene(self.scene, self.length),
-                escalate=not self.quick_paths)
+            if self.vcm:
+                self._pixel_paths = compute_vcm_pixel_paths(
+                    self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
+                    self.merge_radius, self.paths_per_technique, max_pairs=self.max_pairs,
+                    can_sample=can_sample_scene(self.scene, self.length),
+                    can_merge=merge_scene_obstacles(self.scene, self.length) == CAN_SAMPLE,
+                    escalate=not self.quick_paths)
+            else:
+                self._pixel_paths = compute_pixel_paths(
+                    self.sd, self.length, self.pixel, self.seed, self.mis, self.beta,
+                    self.paths_per_technique, max_pairs=self.max_pairs,
+                    can_sample=can_sample_scene(self.scene, self.length),
+                    escalate=not self.quick_paths)
         return self._pixel_paths
 
     @property
@@ -729,9 +1029,12 @@ class InspectorState:
     def visible_paths(self) -> list[SamplePath]:
         """The paths to draw: those of the chosen technique, or the first of each."""
         pp = self.pixel_paths
+        if isinstance(self.technique, Technique):
+            return pp.of(self.technique)
         if self.technique is not None:
             return list(pp.paths[self.technique])
-        return [ps[0] for s, ps in sorted(pp.paths.items()) if ps]
+        return [ps[0] for s, ps in sorted(pp.paths.items()) if ps] + \
+            [ps[0] for i, ps in sorted(pp.merge_paths.items()) if ps]
 
     @property
     def selected_path(self) -> SamplePath | None:

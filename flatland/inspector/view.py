@@ -70,6 +70,14 @@ def _classes_line(classes, limit: int = 56) -> str:
     return out
 
 
+def _row_name(tq: Technique) -> str:
+    """The first five characters of a table row: " s  t" of a connection, " m x₂" of merging
+    at x₂ (the footnotes say what m means)."""
+    if tq.is_merge:
+        return f"{'m':>2} {vertex_name(tq.vertex):>2}"
+    return f"{tq.s:>2} {tq.t:>2}"
+
+
 def _rgb(c):
     return tuple(v / 255 for v in c)
 
@@ -96,6 +104,7 @@ HELP = (
     ("0 … 9", "technique s   a: all"),
     ("e", "re-expose the strips"),
     ("b", "the light's fluence under the scene"),
+    ("m", "VCM on / off (merging within r)"),
     ("s  f  q", "save · full screen · close"),
 )
 
@@ -164,8 +173,8 @@ class InspectorView:
 
     @property
     def n_rows(self) -> int:
-        """Technique rows of the strips and tables."""
-        return self.state.length + 2
+        """Technique rows of the strips and tables (under VCM the merges too)."""
+        return len(self.state.techniques)
 
     def apply_layout(self, force: bool = False):
         """Place every panel for the canvas's current size (and the number of rows).
@@ -189,9 +198,8 @@ class InspectorView:
         self.title.set_fontsize(1.3 * fs)
         self.status.set_position((1 - lx, ly))
         self.status.set_fontsize(fs)
+        self._make_legend(fs)
         self.legend.set_bbox_to_anchor((0.3 * L.line / W, 1 - 1.25 * L.line / H), transform=self.fig.transFigure)
-        for t in self.legend.get_texts():
-            t.set_fontsize(fs)
         for i, (k, w) in enumerate(self._help_texts):
             y = 1 - (1.25 + i * 1.12) * L.help_line / 1.12
             k.set_position((0.0, y))
@@ -357,7 +365,10 @@ class InspectorView:
             self._path_pool.append(dict(
                 light=ax.plot([], [], "-o", color=WARM, **style)[0],
                 camera=ax.plot([], [], "-o", color=COOL, **style)[0],
-                connection=ax.plot([], [], ls=(0, (4, 3)), color=DARK)[0]))
+                connection=ax.plot([], [], ls=(0, (4, 3)), color=DARK)[0],
+                # a merge: the kernel's support along x_i's segment, and a ring at x_i
+                support=ax.plot([], [], color=ACCENT, lw=7, alpha=0.45, solid_capstyle="butt")[0],
+                merged=ax.plot([], [], "o", ms=15, mfc="none", mec=ACCENT, mew=1.6)[0]))
         return self._path_pool[i]
 
     def _update_paths(self, show: bool = True):
@@ -381,6 +392,15 @@ class InspectorView:
                         zorder=z)
                 if key != "connection":
                     art.set_markersize(ms)
+            for key, xy in (("support", p.support),
+                            ("merged", None if p.support is None else p.positions[p.s:p.s + 1])):
+                art = slot[key]
+                if xy is None:
+                    art.set_data([], [])
+                    art.set_visible(False)
+                else:
+                    art.set_data(xy[:, 0], xy[:, 1])
+                    art.set(visible=True, alpha=0.6 if selected else 0.25, zorder=z + 0.5)
             self.path_artists.append(dict(path=p, selected=selected, light=slot["light"],
                                           camera=slot["camera"],
                                           connection=slot["connection"] if conn is not None else None,
@@ -436,12 +456,15 @@ class InspectorView:
         self._strip_artists, self._row_labels = [], []
         self.strip_rows, self.strip_values = [], {}
         k, P, fs = im.length, len(im.image), self.layout.font
+        rows = self.state.technique_rows(im)
+        # a row's key s: the connection's s, or the merging technique itself
+        keys = [r["technique"] if r["technique"].is_merge else r["technique"].s for r in rows]
         self.strip_rows.append(dict(kind="image", s=None, y0=0.06, y1=0.86))
-        for i, s in enumerate(im.s):
+        for i, s in enumerate(keys):
             y = 1 + i
-            self.strip_rows.append(dict(kind="unweighted", s=int(s), y0=y + 0.06, y1=y + 0.58))
-            self.strip_rows.append(dict(kind="share", s=int(s), y0=y + 0.62, y1=y + 0.92))
-        n_groups = len(im.s) + 1
+            self.strip_rows.append(dict(kind="unweighted", s=s, y0=y + 0.06, y1=y + 0.58))
+            self.strip_rows.append(dict(kind="share", s=s, y0=y + 0.62, y1=y + 0.92))
+        n_groups = len(rows) + 1
         ax.set_xlim(0, P)
         ax.set_ylim(n_groups, -0.02)
         ax.set_yticks([])
@@ -455,13 +478,13 @@ class InspectorView:
         add = self._row_labels.append
         add(ax.text(xl, 0.46, "combined I", transform=tr, fontsize=fs, color=FG, va="center",
                     weight="bold"))
-        for i, s in enumerate(im.s):
-            tq = Technique(k, int(s))
+        for i, r in enumerate(rows):
+            tq = r["technique"]
             y = 1 + i
-            add(ax.text(xl, y + 0.32, f"s={tq.s} t={tq.t}", transform=tr, fontsize=fs, color=FG,
-                        va="center", family=MONO))
-            add(ax.text(xl, y + 0.77, tq.name, transform=tr, fontsize=0.8 * fs, color=GREY,
-                        va="center"))
+            add(ax.text(xl, y + 0.32, tq.label if tq.is_merge else f"s={tq.s} t={tq.t}",
+                        transform=tr, fontsize=fs, color=FG, va="center", family=MONO))
+            add(ax.text(xl, y + 0.77, f"r = {self.state.merge_radius:.3g}" if tq.is_merge
+                        else tq.name, transform=tr, fontsize=0.8 * fs, color=GREY, va="center"))
             add(ax.text(-0.006, y + 0.77, "share", transform=tr, fontsize=0.7 * fs, color=GREY,
                         va="center", ha="right"))
             add(ax.text(-0.006, y + 0.32, "f/p", transform=tr, fontsize=0.7 * fs, color=GREY,
@@ -469,14 +492,15 @@ class InspectorView:
         self._strip_rows_of = {}
         for row in self.strip_rows:
             s = row["s"]
-            if row["kind"] != "image" and not im.can_sample[list(im.s).index(s)]:
+            tech = None if row["kind"] == "image" else rows[keys.index(s)]
+            if tech is not None and not tech["can_sample"]:
                 self._strip_artists.append(ax.add_patch(Rectangle(
                     (0, row["y0"]), P, row["y1"] - row["y0"], facecolor=(0.93, 0.93, 0.91),
                     edgecolor=(0.72, 0.72, 0.7), hatch="///", lw=0.5, zorder=1)))
                 if row["kind"] == "unweighted":
                     self._strip_artists.append(ax.text(
                         P / 2, 0.5 * (row["y0"] + row["y1"]),
-                        "cannot sample: " + im.why_not[list(im.s).index(s)],
+                        "cannot sample: " + tech["why_not"],
                         ha="center", va="center", fontsize=0.9 * fs, color=GREY, zorder=2,
                         path_effects=_halo(3)))
                 continue
@@ -515,7 +539,7 @@ class InspectorView:
                                       transform=ax.transAxes, fontsize=0.85 * fs, color=GREY,
                                       va="bottom")
         self._strip_artists.append(self._exposure_text)
-        self._strip_key = (im.length, tuple(im.s), tuple(im.can_sample), self._layout_key)
+        self._strip_key = self._strips_of(im)
 
     def _ax_px(self, ax):
         x, y, w, h = ax.get_position().bounds
@@ -525,28 +549,33 @@ class InspectorView:
     def strip_row(self, kind: str, s=None) -> dict:
         return next(r for r in self.strip_rows if r["kind"] == kind and r["s"] == s)
 
+    def _strips_of(self, im):
+        """What the strips' layout depends on: remade when it changes."""
+        merge = tuple(im.merge_can_sample) if getattr(im, "merge_can_sample", None) is not None else None
+        return (im.length, tuple(im.s), tuple(im.can_sample), merge, self._layout_key)
+
     def _update_strips(self, im):
-        if self._strip_key != (im.length, tuple(im.s), tuple(im.can_sample), self._layout_key):
+        if self._strip_key != self._strips_of(im):
             self._layout_strips(im)
         if self.white is None or self._white_key != im.length:
             pos = im.image[np.isfinite(im.image) & (im.image > 0)]
             self.white = float(np.percentile(pos, 99)) if pos.size else 1.0
             self._white_key = im.length
         w = self.white if self.white > 0 else 1.0
-        shares = im.shares
-        index = {int(s): i for i, s in enumerate(im.s)}
+        rows = {r["technique"] if r["technique"].is_merge else r["technique"].s: r
+                for r in self.state.technique_rows(im)}
         rgba = np.zeros(self.strip_image.get_array().shape, np.uint8)
         self.strip_values = {}
-        for (kind, s), rows in self._strip_rows_of.items():
+        for (kind, s), rows_of in self._strip_rows_of.items():
             if kind == "image":
                 v = im.image / w
             elif kind == "unweighted":
-                v = im.unweighted[index[s]] / w
+                v = rows[s]["unweighted"] / w
             else:
-                v = shares[index[s]]
+                v = rows[s]["share"]
             self.strip_values[(kind, s)] = v
             cmap, norm = STRIP_COLOURS[kind == "share"]
-            rgba[rows] = cmap(norm(v), bytes=True)[None]
+            rgba[rows_of] = cmap(norm(v), bytes=True)[None]
         self.strip_image.set_data(rgba)
         j = self.state.pixel
         self._pixel_box.set_x(j)
@@ -624,7 +653,9 @@ class InspectorView:
     def _pixel_table(self, im):
         """The selected pixel: every technique's estimate of it and its share."""
         st = self.state
-        k, j, S = st.length, st.pixel, st.length + 2
+        j = st.pixel
+        rows = st.technique_rows(im)
+        S = len(rows)
         line, lines = self.layout.table_line, self._est_lines
         for t in lines:
             t.set_text("")
@@ -633,26 +664,28 @@ class InspectorView:
         self._set_line(lines, 1, f"combined I = {im.image[j]:.4g} ± {im.image_stderr[j]:.2g}",
                        y=1 - line, color=ACCENT)
         classes = st.pixel_classes(images=im) if im.classes is not None else []
-        self._set_line(lines, 2, f"{'s':>2} {'t':>2} {'f/p_s':>9} {'±':>8} {'w·f/p_s':>9} "
+        f = "f/p" if st.vcm else "f/p_s"      # under VCM a merge's rows too: f/p_M
+        self._set_line(lines, 2, f"{'s':>2} {'t':>2} {f:>9} {'±':>8} {'w·' + f:>9} "
                        f"{'share':>6}", y=1 - 2.2 * line, color=GREY)
         self.estimate_rows = []
-        shares = im.shares
-        for s in range(S):
-            y = 1 - (3.2 + s) * line
+        for q, r in enumerate(rows):
+            y = 1 - (3.2 + q) * line
+            tq = r["technique"]
+            s = tq if tq.is_merge else tq.s
             bold = "bold" if s == st.technique else "normal"
-            if not im.can_sample[s]:
-                row = f"{s:>2} {k + 1 - s:>2}  cannot sample"
-                t = self._set_line(lines, 3 + s, row, y=y, color=GREY, weight=bold)
+            if not r["can_sample"]:
+                row = f"{_row_name(tq)}  cannot sample"
+                t = self._set_line(lines, 3 + q, row, y=y, color=GREY, weight=bold)
             else:
-                row = (f"{s:>2} {k + 1 - s:>2} {im.unweighted[s, j]:9.3e} {im.unweighted_stderr[s, j]:8.1e} "
-                       f"{im.weighted[s, j]:9.3e} {shares[s, j]:6.3f}")
+                row = (f"{_row_name(tq)} {r['unweighted'][j]:9.3e} {r['unweighted_stderr'][j]:8.1e} "
+                       f"{r['weighted'][j]:9.3e} {r['share'][j]:6.3f}")
                 # a technique that misses path classes of this pixel: its row in red
                 missed = st.pixel_missing_share(s, images=im) if classes else 0.0
-                t = self._set_line(lines, 3 + s, row, y=y, weight=bold,
+                t = self._set_line(lines, 3 + q, row, y=y, weight=bold,
                                    color=MISSED if missed >= 0.005 else FG)
-            self.estimate_rows.append(dict(s=s, text=t, share=float(shares[s, j])))
-        total = float(np.sum(shares[:, j])) if im.image[j] != 0 else 0.0
-        self._set_line(lines, 3 + S, f"Σ share = {total:.3f}   (share = w·f/p_s ÷ I)",
+            self.estimate_rows.append(dict(s=s, text=t, share=float(r["share"][j])))
+        total = float(sum(r["share"][j] for r in rows)) if im.image[j] != 0 else 0.0
+        self._set_line(lines, 3 + S, f"Σ share = {total:.3f}   (share = w·{f} ÷ I)",
                        y=1 - (3.4 + S) * line, color=GREY)
         if len(classes) > 1 or any(unable for _, _, unable in classes):
             # the pixel's path classes (Heckbert: L D S E), what each technique misses
@@ -661,6 +694,14 @@ class InspectorView:
             self._set_line(lines, 5 + S, "of the pixel; red: a technique that cannot sample "
                            "some of them", y=1 - (5.35 + S) * line, color=GREY,
                            family="DejaVu Sans", fontsize=0.85 * self.layout.font)
+            return
+        if st.vcm:
+            self._set_line(lines, 4 + S, f"m xᵢ: merging at xᵢ, a light vertex within "
+                           f"r = {st.merge_radius:.3g}", y=1 - (4.5 + S) * line, color=GREY,
+                           family="DejaVu Sans", fontsize=0.85 * self.layout.font)
+            self._set_line(lines, 5 + S, "a share averages the weights of all the pixel's paths",
+                           y=1 - (5.35 + S) * line, color=GREY, family="DejaVu Sans",
+                           fontsize=0.85 * self.layout.font)
             return
         self._set_line(lines, 4 + S, "a share averages the path weights w over all the",
                        y=1 - (4.5 + S) * line, color=GREY, family="DejaVu Sans",
@@ -694,37 +735,52 @@ class InspectorView:
             return
         paths = st.visible_paths()
         n = paths.index(p) + 1
-        self._set_line(lines, 0, f"one path x̄, by s={p.s} t={p.t} ({n} of {len(paths)}): its weights",
+        by = f"merged at {vertex_name(p.s)}" if p.merged else f"by s={p.s} t={p.t}"
+        self._set_line(lines, 0, f"one path x̄, {by} ({n} of {len(paths)}): its weights",
                        y=1.0, weight="bold")
-        self._set_line(lines, 1, f"f/p_s = {p.value:.4g} · w_s = {p.weight:.3f} · "
+        sub = "M" if p.merged else "s"
+        self._set_line(lines, 1, f"f/p_{sub} = {p.value:.4g} · w_{sub} = {p.weight:.3f} · "
                        f"w·f/p = {p.weighted:.4g}", y=1 - line, color=ACCENT)
-        self._set_line(lines, 2, f"{'s':>2} {'t':>2} {'p_s(x̄)':>10} {'n_s':>4} {'w_s(x̄)':>7}",
+        p_, n_, w_ = ("p(x̄)", "n", "w(x̄)") if p.merge_pdfs is not None else ("p_s(x̄)", "n_s", "w_s(x̄)")
+        self._set_line(lines, 2, f"{'s':>2} {'t':>2} {p_:>10} {n_:>4} {w_:>7}",
                        y=1 - 2.2 * line, color=GREY)
         cmap = plt.get_cmap(SHARE_CMAP)
-        for s in range(S):
-            y = 1 - (3.2 + s) * line
-            bold = "bold" if s == p.s else "normal"
-            pdf_txt = f"{p.pdfs[s]:10.3e}" if p.can_sample[s] else f"{'—':>10}"
-            w_txt = f"{p.weights[s]:7.3f}"
-            flag = "" if abs(p.weights[s] - p.fast_weights[s]) <= 1e-6 + 1e-6 * abs(p.weights[s]) \
-                else f" ≠{p.fast_weights[s]:.3f}"
-            t = self._set_line(lines, 3 + s, f"{s:>2} {k + 1 - s:>2} {pdf_txt} {p.counts[s]:>4} {w_txt}{flag}",
-                               y=y, color=FG if p.can_sample[s] else GREY, weight=bold)
-            bg, bar, bar_w = self._bars[s]
-            w = float(np.clip(p.weights[s], 0, 1))
+        for q, r in enumerate(p.rows()):
+            y = 1 - (3.2 + q) * line
+            tq = r["technique"]
+            bold = "bold" if tq == p.technique else "normal"
+            pdf_txt = f"{r['pdf']:10.3e}" if r["can_sample"] else f"{'—':>10}"
+            w_txt = f"{r['weight']:7.3f}"
+            fast = r["fast_weight"]
+            flag = "" if not math.isfinite(fast) or abs(r["weight"] - fast) <= 1e-6 + 1e-6 * abs(r["weight"]) \
+                else f" ≠{fast:.3f}"
+            t = self._set_line(lines, 3 + q, f"{_row_name(tq)} {pdf_txt} {r['count']:>4} {w_txt}{flag}",
+                               y=y, color=FG if r["can_sample"] else GREY, weight=bold)
+            bg, bar, bar_w = self._bars[q]
+            w = float(np.clip(r["weight"], 0, 1))
             bg.set_visible(True)
             bar.set(visible=True, width=bar_w * w, facecolor=cmap(w))
-            self.table_rows.append(dict(s=s, pdf=pdf_txt.strip(), weight=w_txt.strip(), text=t,
-                                        bar=bar))
-        total = float(np.sum(p.weights))
-        self._set_line(lines, 3 + S, f"Σ w_s(x̄) = {total:.3f}   ({st.mis} heuristic"
+            self.table_rows.append(dict(s=tq if tq.is_merge else tq.s, pdf=pdf_txt.strip(),
+                                        weight=w_txt.strip(), text=t, bar=bar))
+        S = len(self.table_rows)
+        total = float(sum(r["weight"] for r in p.rows()))
+        self._set_line(lines, 3 + S, f"Σ {w_} = {total:.3f}   ({st.mis} heuristic"
                        + (f", β = {st.beta:g})" if st.mis == "power" else ")"),
                        y=1 - (3.4 + S) * line, color=GREY)
         pp = st.pixel_paths
-        found = pp.found.get(p.s, 0)
-        self._set_line(lines, 4 + S, f"drawn ∝ f/p_s from the {found} path{'' if found == 1 else 's'} "
-                       f"of s={p.s} in {pp.pairs} sub-path pairs", y=1 - (4.5 + S) * line,
+        found = pp.found_by(p.technique)
+        if p.merged:
+            drawn = (f"drawn ∝ f/p_M from the {found} merge{'' if found == 1 else 's'} at "
+                     f"{vertex_name(p.s)} in {pp.iterations} VCM iterations")
+        else:
+            drawn = (f"drawn ∝ f/p_s from the {found} path{'' if found == 1 else 's'} "
+                     f"of s={p.s} in {pp.pairs} sub-path pairs")
+        self._set_line(lines, 4 + S, drawn, y=1 - (4.5 + S) * line,
                        color=GREY, family="DejaVu Sans", fontsize=0.85 * self.layout.font)
+        if p.merge_pdfs is not None:
+            self._set_line(lines, 5 + S, "m xᵢ: p = ℓ_r(xᵢ)·p→(xᵢ)·p_i(x̄), n = N_L light paths",
+                           y=1 - (5.35 + S) * line, color=GREY, family="DejaVu Sans",
+                           fontsize=0.85 * self.layout.font)
 
     # --- help, title ------------------------------------------------------------------------
 
@@ -738,19 +794,35 @@ class InspectorView:
                         family=MONO)
             w = ax.text(0.24, 0, what, color=GREY, va="top", transform=ax.transAxes)
             self._help_texts.append((k, w))
+        self.legend = None
+        self._make_legend(10.0)
+
+    def _make_legend(self, fs):
+        """The legend over the scene, at font size ``fs`` (its paddings and handles too, so
+        that at a small font it stays within the header)."""
+        if self.legend is not None:
+            if self.legend.get_texts()[0].get_fontsize() == fs:
+                return
+            self.legend.remove()
         legend = [Line2D([], [], color=WARM, marker="o", lw=2.5, label=r"light sub-path $x_0 \ldots x_{s-1}$"),
                   Line2D([], [], color=COOL, marker="o", lw=2.5, label=r"camera sub-path $x_s \ldots x_k$"),
                   Line2D([], [], color=DARK, ls=(0, (4, 3)), lw=2, label=r"connection $x_{s-1}\,x_s$"),
                   Line2D([], [], color=ACCENT, lw=6, alpha=0.3, label="what pixel j sees")]
         self.legend = self.fig.legend(handles=legend, loc="upper left", bbox_to_anchor=(0.005, 0.958),
-                                      ncols=4, frameon=False, handlelength=2.0, columnspacing=1.2)
+                                      ncols=4, frameon=False, handlelength=2.0, columnspacing=1.2,
+                                      fontsize=fs)
 
     def _update_title(self, im):
         st = self.state
-        tech = "all techniques" if st.technique is None else \
-            f"technique s={st.technique}, t={st.length + 1 - st.technique}: " \
-            f"{Technique(st.length, st.technique).name}"
-        self.title.set_text(f"{st.scene.name} · length k = {st.length} · {tech}")
+        if st.technique is None:
+            tech = "all techniques"
+        elif isinstance(st.technique, Technique):
+            tech = f"technique {st.technique.label}"
+        else:
+            tech = f"technique s={st.technique}, t={st.length + 1 - st.technique}: " \
+                f"{Technique(st.length, st.technique).name}"
+        vcm = f" · VCM, r = {st.merge_radius:.3g}" if st.vcm else ""
+        self.title.set_text(f"{st.scene.name} · length k = {st.length}{vcm} · {tech}")
         state = "refining…" if not st.done else "done"
         if st.has_pixel_paths and not st.pixel_paths_complete:
             state += " · more sub-path pairs…"      # the larger batch, at the next tick

@@ -13,12 +13,15 @@ import numpy as np
 from .bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .camera import camera_sample_ray
 from .lights import sample_light_direction, sample_light_point
+from .merging import merge_accepts, merge_length
 from .mis import (all_vcm_weights, all_weights, gather_path_pdfs, mis_buffers, mis_weight,
                   vcm_buffers, vcm_weight)
 from .rng import seed_stream
-from .subpath import (F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y,
-                      camera_subpath, light_subpath, subpath_buffers)
+from .subpath import (F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, I_DELTA, I_KIND, I_LIGHT, I_SEG,
+                      L_X, L_Y, NF, NI, NL, SURFACE_VERTEX, camera_subpath, light_subpath,
+                      subpath_buffers)
 from .techniques import technique_contribution
+from .vcm import merge_estimate
 
 
 @numba.njit(cache=True)
@@ -158,7 +161,8 @@ def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, en
     weight of merging at x_s on that same path (a merge's path is connection s's,
     docs/vertex_merging.md) ``w_merge[i, s]`` (0 unless 1 ≤ s ≤ k−1); and every weight
     of the path, connections ``all_conn[i, s]`` [k+2] and merges ``all_merge[i, s]``
-    [k] (index i').  Returns (pos, seg, value, light, w_conn, w_merge, all_conn, all_merge).
+    [k] (index i').  Returns (pos, seg, value, light, w_conn, w_merge, all_conn, all_merge,
+    splat_pixel [n, S]: the pixel each path lands in).
     """
     S = k + 2
     maxv = k + 1
@@ -170,6 +174,7 @@ def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, en
     w_merge = np.zeros((n, S))
     all_conn = np.zeros((n, S, S))
     all_merge = np.zeros((n, S, k))
+    splat_pixel = np.full((n, S), -1, dtype=np.int64)
     Lf, Li, Cf, Ci, lf, li, no_lf, no_li = subpath_buffers(maxv)
     pf, pr, dl, logp, valid, ell, logm, mvalid = vcm_buffers(S)
     state = np.zeros(1, dtype=np.uint64)
@@ -182,6 +187,7 @@ def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, en
             if v == 0.0:
                 continue
             value[i, s] = v
+            splat_pixel[i, s] = pix
             w_conn[i, s] = vcm_weight(sd, heuristic, beta, k, s, False, Lf, Li, Cf, Ci, lf, enabled,
                                       merging, radius, sd.cam_pixels, pf, pr, dl, logp, valid, ell,
                                       logm, mvalid)
@@ -215,4 +221,110 @@ def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, en
                     pos[i, s, q, 1] = Cf[k - q, F_PY]
                     seg[i, s, q] = Ci[k - q, I_SEG]
             light[i, s] = Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
-    return pos, seg, value, light, w_conn, w_merge, all_conn, all_merge
+    return pos, seg, value, light, w_conn, w_merge, all_conn, all_merge, splat_pixel
+
+
+@numba.njit(cache=True)
+def sample_merge_paths(sd, k, pixel, seed, n, heuristic, beta, radius, enabled, max_out):
+    """The merges of length k that land in ``pixel`` in iterations 0 … n−1 of
+    kernels/vcm.py (radius ``radius``, N_L = P): in iteration u every pixel p draws its
+    sub-paths from stream (seed, p, u) as the VCM renderer does, and pixel j's smooth
+    camera vertex z_c (c = k − i) is merged with every light sub-path's vertex y_i on
+    z_c's segment within r (found here by testing them all, not by the hash grid).
+
+    The merge's path is x̄ = y_0 … y_{i−1} z_c … z_0 (x_i = z_c).  Returns, for the first
+    ``max_out`` merges found: (pos [m, k+1, 2], seg [m, k+1], light [m], vertex i [m],
+    y_i [m, 2], value [m] (the renderer's estimate of this one merge, with 1/N_L),
+    weight [m] (its vcm_weight), all_conn [m, k+2], all_merge [m, k] (every weight of the
+    path, index i'), fwd [m] (p→(y_i) as the walk recorded it), rev [m] (p←(y_{i−2}) as
+    recorded; 0 for i < 2), ell [m] (ℓ_r(z_c)), iteration [m], light path p [m]) and the
+    number of merges found (may exceed max_out; the rows beyond are not kept).
+    """
+    S = k + 2
+    P = sd.cam_pixels
+    maxv = k + 1
+    n_light = P
+    pos = np.zeros((max_out, k + 1, 2))
+    seg = np.full((max_out, k + 1), -1, dtype=np.int64)
+    light = np.full(max_out, -1, dtype=np.int64)
+    vertex = np.zeros(max_out, dtype=np.int64)
+    ypos = np.zeros((max_out, 2))
+    value = np.zeros(max_out)
+    weight = np.zeros(max_out)
+    all_conn = np.zeros((max_out, S))
+    all_merge = np.zeros((max_out, k))
+    fwd = np.zeros(max_out)
+    rev = np.zeros(max_out)
+    ell_out = np.zeros(max_out)
+    iteration = np.zeros(max_out, dtype=np.int64)
+    which = np.zeros(max_out, dtype=np.int64)
+    LF = np.zeros((P, maxv, NF))
+    LI = np.zeros((P, maxv, NI), dtype=np.int64)
+    LLF = np.zeros((P, maxv, NL))
+    LLI = np.full((P, maxv), -1, dtype=np.int64)
+    nL = np.zeros(P, dtype=np.int64)
+    Cf = np.zeros((maxv, NF))
+    Ci = np.zeros((maxv, NI), dtype=np.int64)
+    Xf = np.zeros((maxv, NF))
+    Xi = np.zeros((maxv, NI), dtype=np.int64)
+    no_lf = np.zeros((0, NL))
+    no_li = np.zeros(0, dtype=np.int64)
+    pf, pr, dl, logp, valid, ell, logm, mvalid = vcm_buffers(S)
+    st = np.zeros(1, dtype=np.uint64)
+    found = 0
+    for u in range(n):
+        nC = 0
+        for p in range(P):
+            seed_stream(st, seed, p, u)
+            if p == pixel:
+                nC = camera_subpath(sd, p, st, maxv, Cf, Ci, no_lf, no_li)
+            else:
+                camera_subpath(sd, p, st, maxv, Xf, Xi, no_lf, no_li)
+            nL[p] = light_subpath(sd, st, maxv, LF[p], LI[p], LLF[p], LLI[p])
+        for i in range(1, k):
+            zc = k - i
+            if zc >= nC or Ci[zc, I_KIND] != SURFACE_VERTEX or Ci[zc, I_DELTA] != 0:
+                continue
+            zx, zy = Cf[zc, F_PX], Cf[zc, F_PY]
+            zseg = Ci[zc, I_SEG]
+            ell_z = merge_length(sd, zseg, zx, zy, radius)
+            if not ell_z > 0.0:
+                continue
+            for p in range(P):
+                if i >= nL[p] or LI[p, i, I_KIND] != SURFACE_VERTEX or LI[p, i, I_DELTA] != 0:
+                    continue
+                if not merge_accepts(LI[p, i, I_SEG], LF[p, i, F_PX], LF[p, i, F_PY], zseg, zx, zy,
+                                     radius):
+                    continue
+                v = merge_estimate(sd, LF, p, i, Cf, Ci, zc, ell_z, n_light)
+                if v == 0.0:
+                    continue
+                if found < max_out:
+                    m = found
+                    value[m] = v
+                    weight[m] = vcm_weight(sd, heuristic, beta, k, i, True, LF[p], LI[p], Cf, Ci,
+                                           LLF[p], enabled, True, radius, n_light, pf, pr, dl, logp,
+                                           valid, ell, logm, mvalid)
+                    all_vcm_weights(sd, heuristic, beta, k, i, True, LF[p], LI[p], Cf, Ci, LLF[p],
+                                    enabled, True, radius, n_light, all_conn[m], all_merge[m])
+                    for q in range(k + 1):
+                        if q < i:
+                            pos[m, q, 0] = LF[p, q, F_PX]
+                            pos[m, q, 1] = LF[p, q, F_PY]
+                            seg[m, q] = LI[p, q, I_SEG]
+                        else:
+                            pos[m, q, 0] = Cf[k - q, F_PX]
+                            pos[m, q, 1] = Cf[k - q, F_PY]
+                            seg[m, q] = Ci[k - q, I_SEG]
+                    light[m] = LI[p, 0, I_LIGHT]
+                    vertex[m] = i
+                    ypos[m, 0] = LF[p, i, F_PX]
+                    ypos[m, 1] = LF[p, i, F_PY]
+                    fwd[m] = LF[p, i, F_PDF_AREA_FWD]
+                    rev[m] = LF[p, i - 2, F_PDF_AREA_REV] if i >= 2 else 0.0
+                    ell_out[m] = ell_z
+                    iteration[m] = u
+                    which[m] = p
+                found += 1
+    return (pos, seg, light, vertex, ypos, value, weight, all_conn, all_merge, fwd, rev, ell_out,
+            iteration, which, found)

@@ -467,6 +467,8 @@ def all_vcm_weights(sd, heuristic, beta, k, s, is_merge, Lf, Li, Cf, Ci, lf, ena
     pf, pr, delta, logp, valid, ell, logm, mvalid = vcm_buffers(S)
     gs = s
     x0_point, xk_pinhole = gather_path_pdfs(sd, k, gs, Lf, Li, Cf, Ci, lf, pf, pr, delta)
+    if is_merge:
+        merged_path_pdfs(k, s, Lf, pf, pr)
     technique_log_pdfs(pf, pr, delta, k, gs, x0_point, xk_pinhole, enabled, logp, valid)
     path_merge_lengths(sd, k, gs, Lf, Li, Cf, Ci, r, ell)
     log_np = math.log(sd.cam_pixels)

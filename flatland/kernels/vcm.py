@@ -47,6 +47,20 @@ from .technique import splats
 from .techniques import technique_contribution
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def merge_estimate(sd, LF, p, yv, Cf, Ci, zc, ell_z, n_light):
+    """The merging estimate of light sub-path p's vertex y_v (``LF[p, yv]``) at camera
+    vertex z_c, once accepted (merging.merge_accepts): β^L_v · f_s(z_c; z_{c−1} ← z_c ←
+    y_{v−1}) · β^C_c / (ℓ_r(z_c) · N_L), in W·m⁻¹·rad⁻¹ (docs/vertex_merging.md); 0 where
+    f_s is 0.  ``ell_z`` = ℓ_r(z_c) (m), ``n_light`` = N_L.  Inlined: the renderer's merge
+    loop and the inspector's (diagnostics.sample_merge_paths) share it at no cost."""
+    fz = bsdf_eval(sd, Ci[zc, I_MAT], Cf[zc, F_NX], Cf[zc, F_NY], Cf[zc, F_WX], Cf[zc, F_WY],
+                   LF[p, yv, F_WX], LF[p, yv, F_WY])
+    if fz == 0.0:
+        return 0.0
+    return LF[p, yv, F_BETA] * fz * Cf[zc, F_BETA] / (ell_z * n_light)
+
+
 def vcm_pass(sd, kmin, kmax, n_iter, first, seed, heuristic, beta, radii, enabled, merging,
              n_chunks, conn, merge, image, n_bad):
     """Iterations first … first + n_iter − 1 (radius ``radii[n]`` for the n-th), summed.
@@ -177,11 +191,9 @@ def run_iterations(sd, kmin, kmax, c, n_iter, n_chunks, first, seed, heuristic, 
                         if not merge_accepts(LI[p, yv, I_SEG], LF[p, yv, F_PX], LF[p, yv, F_PY],
                                              seg, zx, zy, r):
                             continue
-                        fz = bsdf_eval(sdr, Ci[zc, I_MAT], Cf[zc, F_NX], Cf[zc, F_NY],
-                                       Cf[zc, F_WX], Cf[zc, F_WY], LF[p, yv, F_WX], LF[p, yv, F_WY])
-                        if fz == 0.0:
+                        v = merge_estimate(sdr, LF, p, yv, Cf, Ci, zc, ell_z, n_light)
+                        if v == 0.0:
                             continue
-                        v = LF[p, yv, F_BETA] * fz * Cf[zc, F_BETA] / (ell_z * n_light)
                         if not math.isfinite(v):
                             n_bad += 1
                             continue

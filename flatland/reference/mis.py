@@ -120,6 +120,27 @@ class PathPdfs:
         """p_s(x̄) as a plain product (fine for the short paths of the tests)."""
         return float(np.prod(self.fwd[:s]) * np.prod(self.rev[s:]))
 
+    def can_merge(self, i):
+        """Whether merging at x_i can build this path (the technique model's rule)."""
+        return Technique.merge(self.k, i).can_sample(self.delta, self.point_light, self.pinhole)
+
+    def merge_pdf(self, i, radius):
+        """p_{M,i}(x̄) = ℓ_r(x_i) · ∏_{j≤i} p→(x_j) · ∏_{j≥i} p←(x_j), in the measure of
+        p_s(x̄) (ℓ_r(x_i) p→(x_i) is a probability: the light's landing within the kernel's
+        support around x_i; docs/vertex_merging.md)."""
+        ell = merge_support_length(self.sd, self.seg[i], self.pos[i], radius)
+        return ell * float(np.prod(self.fwd[:i + 1]) * np.prod(self.rev[i:]))
+
+    def merged_at(self, i, fwd, rev):
+        """The densities of a merge's path at x_i as the estimator reads them: p→(x_i) and
+        (i ≥ 2) p←(x_{i−2}) replaced by ``fwd`` and ``rev``, what the light sub-path's own
+        step y_{i−1} → y_i recorded (docs/vertex_merging.md: the light vertex y_i lies
+        beside x_i, not on it).  Changes this object; returns it."""
+        self.fwd[i] = float(fwd)
+        if i >= 2:
+            self.rev[i - 2] = float(rev)
+        return self
+
 
 def reference_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0) -> np.ndarray:
     """w_s for every technique s = 0 … k+1 of the path, from the definitions.
@@ -156,7 +177,7 @@ def merge_support_length(sd, seg: int, point, radius: float) -> float:
 
 def reference_vcm_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0,
                           radius: float = 0.01, n_light_paths: int | None = None,
-                          connections=None, merging: bool = True):
+                          connections=None, merging: bool = True, path: PathPdfs | None = None):
     """Weights of every connection s = 0 … k+1 and every merge at x_1 … x_{k−1} of the
     path, from the definitions: (w_conn [k+2], w_merge [k−1]).
 
@@ -164,8 +185,10 @@ def reference_vcm_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0
     (x_i sampled by both sub-paths, the light's landing within the kernel's support),
     with N_L samples per pixel sample (P unless ``n_light_paths``).  ``connections``
     [k+2] says which connections run (all by default); ``merging``, whether the merges do.
+    ``path``: the path's densities, if at hand (a :class:`PathPdfs`, e.g. of a merge:
+    :meth:`PathPdfs.merged_at`); else computed from pos, seg and light.
     """
-    path = PathPdfs(sd, pos, seg, light)
+    path = PathPdfs(sd, pos, seg, light) if path is None else path
     k = path.k
     P = sd.cam_pixels
     conn = techniques_of_length(k)
@@ -175,9 +198,7 @@ def reference_vcm_weights(sd, pos, seg, light, heuristic: int, beta: float = 2.0
     p = [path.technique_pdf(s) if run[s] and path.can_sample(s) else 0.0 for s in range(k + 2)]
     for t in merges:
         i = t.vertex
-        able = merging and t.can_sample(path.delta, path.point_light, path.pinhole)
-        ell = merge_support_length(sd, path.seg[i], path.pos[i], radius)
-        p.append(ell * float(np.prod(path.fwd[:i + 1]) * np.prod(path.rev[i:])) if able else 0.0)
+        p.append(path.merge_pdf(i, radius) if merging and path.can_merge(i) else 0.0)
     n, p = np.array(n, float), np.array(p)
     able = p > 0
     if heuristic == NONE:
