@@ -1045,7 +1045,8 @@ class InspectorState:
 
     def suggest_pixel(self, candidates: int = 5) -> int:
         """A pixel worth inspecting: among a few evenly spread, lit pixels, the one where the
-        most techniques that can sample the scene found a path (ties: the brightest)."""
+        most techniques that can sample the scene found a path (ties: the brightest).
+        Under VCM the merges count too, and a selected merging technique first."""
         im = self.images()
         P, able = self.n_pixels, can_sample_scene(self.scene, self.length)
         order = np.argsort(-im.image, kind="stable")
@@ -1053,10 +1054,19 @@ class InspectorState:
         picks = sorted({int(lit[int(q)]) for q in np.linspace(0, len(lit) - 1, candidates)})
         best, best_key = self.pixel, None
         for j in picks:
-            pp = compute_pixel_paths(self.sd, self.length, j, self.seed, self.mis, self.beta,
-                                     1, max_pairs=min(self.max_pairs, 4096), can_sample=able,
-                                     choose="first")
+            if self.vcm:
+                pp = compute_vcm_pixel_paths(
+                    self.sd, self.length, j, self.seed, self.mis, self.beta, self.merge_radius, 1,
+                    max_pairs=min(self.max_pairs, 4096), can_sample=able, choose="first",
+                    can_merge=merge_scene_obstacles(self.scene, self.length) == CAN_SAMPLE)
+            else:
+                pp = compute_pixel_paths(self.sd, self.length, j, self.seed, self.mis, self.beta,
+                                         1, max_pairs=min(self.max_pairs, 4096), can_sample=able,
+                                         choose="first")
             found = sum(1 for s in range(self.length + 2) if able[s] and pp.paths[s])
+            if self.vcm:
+                chosen = isinstance(self.technique, Technique) and bool(pp.of(self.technique))
+                found += sum(1 for ps in pp.merge_paths.values() if ps) + 100 * chosen
             key = (found, im.image[j])
             if best_key is None or key > best_key:
                 best, best_key = j, key
