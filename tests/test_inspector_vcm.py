@@ -208,6 +208,7 @@ def test_key_m_toggles_vcm_and_the_strips_tables_and_scene_show_the_merges(inspe
     assert not st.vcm and len([r for r in v.strip_rows if r["kind"] == "share"]) == 5
     before = strip_data(ins, "unweighted", 1)
     assert "m" in [k for k, _ in HELP]
+    assert not any("m" in v for k, v in matplotlib.rcParams.items() if k.startswith("keymap."))
     ins.press_key("m")
     assert st.vcm
     merges = [r for r in v.strip_rows if r["kind"] == "unweighted" and isinstance(r["s"], Technique)]
