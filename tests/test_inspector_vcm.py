@@ -25,6 +25,8 @@ from flatland.inspector.state import pass_seed  # noqa: E402
 from flatland.integrators.vcm import render_vcm  # noqa: E402
 from flatland.kernels.bsdf import is_delta  # noqa: E402
 from flatland.kernels.merging import merge_length  # noqa: E402
+from flatland.reference.contribution import measurement_contribution  # noqa: E402
+from flatland.reference.mis import PathPdfs  # noqa: E402
 from flatland.technique import Technique, merging_techniques  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -110,6 +112,11 @@ def test_a_pixels_merges_are_the_renderers_and_every_paths_weights_sum_to_one():
             assert ell == pytest.approx(merge_length(sd, int(p.segments[i]), x_i[0], x_i[1], r),
                                         rel=1e-12)
             assert p.merge_pdfs[i - 1] > 0 and p.merge_counts[i - 1] == sd.cam_pixels
+            # its value is f_j(x̄)/p_M(x̄), both from their definitions (in a diffuse room
+            # exactly: the cosines of y_i and x_i cancel against the densities)
+            f, pixel = measurement_contribution(sd, p.positions, p.segments, p.light)
+            p_m = PathPdfs(sd, p.positions, p.segments, p.light).merge_pdf(i, r)
+            assert pixel == j and p.value == pytest.approx(f / p_m, rel=1e-9)
     # the merges of the pixel in these iterations are the renderer's: their estimates,
     # summed, are render_vcm's merging images of the pixel over the same iterations
     from flatland.integrators.bpt import heuristic_code
@@ -247,9 +254,7 @@ def test_key_m_toggles_vcm_and_the_strips_tables_and_scene_show_the_merges(inspe
     assert len([r for r in v.strip_rows if r["kind"] == "share"]) == 5
 
 
-@pytest.mark.parametrize("size", [(960, 840), (1280, 720),
-                                  pytest.param((1600, 900), marks=pytest.mark.slow),
-                                  pytest.param((1920, 1080), marks=pytest.mark.slow)])
+@pytest.mark.parametrize("size", [(960, 840), (1280, 720), (1600, 900), (1920, 1080)])
 def test_layout_fits_with_vcm_on(size):
     """No overlapping or clipped text with the merging rows at k = 8 (the most rows)."""
     W, H = size
@@ -272,17 +277,8 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=900, env=env)
 
 
-def test_cli_inspect_with_merge_writes_a_screenshot(tmp_path):
-    out = tmp_path / "x.png"
-    r = _cli("cornell", "--merge", "0.01", "--spp", "8", "--pixels", "48", "--screenshot", str(out))
-    assert r.returncode == 0, r.stderr
-    assert "VCM r = 0.01" in r.stdout
-    assert Image.open(out).size == (1920, 1080)
-
-
-@pytest.mark.slow
-def test_cli_inspect_cornell_with_merge_at_its_defaults(tmp_path):
-    """The command as a user types it (1024 spp, 128 pixels: about a minute)."""
+def test_cli_inspect_cornell_with_merge_writes_a_screenshot(tmp_path):
+    """The command as a user types it (1024 spp, 128 pixels: a few seconds once compiled)."""
     out = tmp_path / "x.png"
     r = _cli("cornell", "--merge", "0.01", "--screenshot", str(out))
     assert r.returncode == 0, r.stderr
