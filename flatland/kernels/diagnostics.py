@@ -98,6 +98,27 @@ def sample_camera_batch(sd, pixel, seed, n):
 
 
 @numba.njit(cache=True)
+def path_vertices(k, s, Lf, Li, Cf, Ci, lf, pos, seg):
+    """The vertices x_0 … x_k of technique s's path (x_q = y_q for q < s, z_{k−q} after;
+    with t = 0, x_k on the lens) into ``pos`` [k+1, 2] and their segments into ``seg``;
+    returns the light index of x_0."""
+    t = k + 1 - s
+    for q in range(k + 1):
+        if t == 0 and q == k:  # x_k on the lens (s = k + 1 > q: test this first)
+            pos[q, 0] = lf[k, L_X]
+            pos[q, 1] = lf[k, L_Y]
+        elif q < s:
+            pos[q, 0] = Lf[q, F_PX]
+            pos[q, 1] = Lf[q, F_PY]
+            seg[q] = Li[q, I_SEG]
+        else:
+            pos[q, 0] = Cf[k - q, F_PX]
+            pos[q, 1] = Cf[k - q, F_PY]
+            seg[q] = Ci[k - q, I_SEG]
+    return Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
+
+
+@numba.njit(cache=True)
 def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
     """n sub-path pairs through ``pixel``; for every technique s of length k the path
     it builds, its unweighted contribution and its fast MIS weight.
@@ -134,20 +155,7 @@ def sample_technique_paths(sd, k, pixel, seed, n, heuristic, beta):
             weight[i, s] = mis_weight(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, pf, pr,
                                       dl, logp, valid)
             all_weights(sd, heuristic, beta, k, s, Lf, Li, Cf, Ci, lf, enabled, weights_all[i, s])
-            t = k + 1 - s
-            for q in range(k + 1):
-                if t == 0 and q == k:  # x_k on the lens (s = k + 1 > q: test this first)
-                    pos[i, s, q, 0] = lf[k, L_X]
-                    pos[i, s, q, 1] = lf[k, L_Y]
-                elif q < s:
-                    pos[i, s, q, 0] = Lf[q, F_PX]
-                    pos[i, s, q, 1] = Lf[q, F_PY]
-                    seg[i, s, q] = Li[q, I_SEG]
-                else:
-                    pos[i, s, q, 0] = Cf[k - q, F_PX]
-                    pos[i, s, q, 1] = Cf[k - q, F_PY]
-                    seg[i, s, q] = Ci[k - q, I_SEG]
-            light[i, s] = Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
+            light[i, s] = path_vertices(k, s, Lf, Li, Cf, Ci, lf, pos[i, s], seg[i, s])
     return pos, seg, value, weight, light, splat_pixel, weights_all
 
 
@@ -207,20 +215,7 @@ def sample_vcm_paths(sd, k, pixel, seed, n, heuristic, beta, radius, merging, en
                     Lf[s - 2, F_PDF_AREA_REV] = rev
             all_vcm_weights(sd, heuristic, beta, k, s, False, Lf, Li, Cf, Ci, lf, enabled, merging,
                             radius, sd.cam_pixels, all_conn[i, s], all_merge[i, s])
-            t = k + 1 - s
-            for q in range(k + 1):
-                if t == 0 and q == k:
-                    pos[i, s, q, 0] = lf[k, L_X]
-                    pos[i, s, q, 1] = lf[k, L_Y]
-                elif q < s:
-                    pos[i, s, q, 0] = Lf[q, F_PX]
-                    pos[i, s, q, 1] = Lf[q, F_PY]
-                    seg[i, s, q] = Li[q, I_SEG]
-                else:
-                    pos[i, s, q, 0] = Cf[k - q, F_PX]
-                    pos[i, s, q, 1] = Cf[k - q, F_PY]
-                    seg[i, s, q] = Ci[k - q, I_SEG]
-            light[i, s] = Li[0, I_LIGHT] if s > 0 else Ci[k, I_LIGHT]
+            light[i, s] = path_vertices(k, s, Lf, Li, Cf, Ci, lf, pos[i, s], seg[i, s])
     return pos, seg, value, light, w_conn, w_merge, all_conn, all_merge, splat_pixel
 
 
@@ -307,16 +302,8 @@ def sample_merge_paths(sd, k, pixel, seed, n, heuristic, beta, radius, enabled, 
                                            valid, ell, logm, mvalid)
                     all_vcm_weights(sd, heuristic, beta, k, i, True, LF[p], LI[p], Cf, Ci, LLF[p],
                                     enabled, True, radius, n_light, all_conn[m], all_merge[m])
-                    for q in range(k + 1):
-                        if q < i:
-                            pos[m, q, 0] = LF[p, q, F_PX]
-                            pos[m, q, 1] = LF[p, q, F_PY]
-                            seg[m, q] = LI[p, q, I_SEG]
-                        else:
-                            pos[m, q, 0] = Cf[k - q, F_PX]
-                            pos[m, q, 1] = Cf[k - q, F_PY]
-                            seg[m, q] = Ci[k - q, I_SEG]
-                    light[m] = LI[p, 0, I_LIGHT]
+                    # the merge's path is connection i's: y_0 … y_{i−1}, then z_c … z_0
+                    light[m] = path_vertices(k, i, LF[p], LI[p], Cf, Ci, LLF[p], pos[m], seg[m])
                     vertex[m] = i
                     ypos[m, 0] = LF[p, i, F_PX]
                     ypos[m, 1] = LF[p, i, F_PY]

@@ -97,6 +97,16 @@ def vcm_pass(sd, kmin, kmax, n_iter, first, seed, heuristic, beta, radii, enable
         image += pi
 
 
+@numba.njit(cache=True, inline="always")
+def add_value(sums, kk, q, j, u, w):
+    """One iteration's unweighted value u and weighted value w of technique q at pixel j
+    into its sums: Σu, Σu², Σw, Σw²."""
+    sums[0, kk, q, j] += u
+    sums[1, kk, q, j] += u * u
+    sums[2, kk, q, j] += w
+    sums[3, kk, q, j] += w * w
+
+
 @numba.njit(cache=True, nogil=True)
 def run_iterations(sd, kmin, kmax, c, n_iter, n_chunks, first, seed, heuristic, beta, radii,
                    enabled, merging, conn, merge, image):
@@ -225,20 +235,14 @@ def run_iterations(sd, kmin, kmax, c, n_iter, n_chunks, first, seed, heuristic, 
                         w = cur_c[1, kk, s, j]
                         cur_c[0, kk, s, j] = 0.0
                         cur_c[1, kk, s, j] = 0.0
-                    oc[0, kk, s, j] += u
-                    oc[1, kk, s, j] += u * u
-                    oc[2, kk, s, j] += w
-                    oc[3, kk, s, j] += w * w
+                    add_value(oc, kk, s, j, u, w)
                     length += w
                 for i in range(1, k):
                     u = cur_m[0, kk, i, j]
                     w = cur_m[1, kk, i, j]
                     cur_m[0, kk, i, j] = 0.0
                     cur_m[1, kk, i, j] = 0.0
-                    om[0, kk, i, j] += u
-                    om[1, kk, i, j] += u * u
-                    om[2, kk, i, j] += w
-                    om[3, kk, i, j] += w * w
+                    add_value(om, kk, i, j, u, w)
                     length += w
                 oi[0, kk, j] += length
                 oi[1, kk, j] += length * length
