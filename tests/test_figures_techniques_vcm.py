@@ -184,7 +184,7 @@ def test_no_merging_at_a_specular_vertex_of_a_path():
     sd = compile_scene(scene)
     found = 0
     for px in range(0, 128, 3):
-        pos, seg, value, light, _, _, all_conn, all_merge = sample_vcm_paths(
+        pos, seg, value, light, _, _, all_conn, all_merge, _ = sample_vcm_paths(
             sd, 3, px, 5, 24, BALANCE, 2.0, 0.01, True, np.ones(5, dtype=np.bool_))
         for i, s in zip(*np.nonzero(value)):
             delta = [seg[i, s, q] >= 0 and is_delta(sd, sd.seg_mat[seg[i, s, q]]) for q in (1, 2)]

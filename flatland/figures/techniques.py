@@ -212,7 +212,7 @@ def vcm_path_numbers(sd, ex: dict, radius: float, seed: int, heuristic: int, bet
     k = ex["k"]
     px, i = ex["sampled_at"]
     s = ex["sampled_by"]
-    pos, seg, value, light, _, _, all_conn, all_merge = sample_vcm_paths(
+    pos, seg, value, light, _, _, all_conn, all_merge, _ = sample_vcm_paths(
         sd, k, px, seed, pairs, heuristic, float(beta), float(radius), True,
         np.ones(k + 2, dtype=np.bool_))
     if value[i, s] == 0 or not np.allclose(pos[i, s], ex["pos"], rtol=0, atol=1e-12):
@@ -259,7 +259,7 @@ def specular_example(scene: Scene, length: int, radius: float, seed: int = 1, mi
         return None
     best, best_clear = None, -np.inf
     for px in range(0, sd.cam_pixels, 2):
-        pos, seg, value, light, _, _, all_conn, all_merge = sample_vcm_paths(
+        pos, seg, value, light, _, _, all_conn, all_merge, _ = sample_vcm_paths(
             sd, k, px, seed, pairs, heuristic, float(beta), float(radius), True,
             np.ones(k + 2, dtype=np.bool_))
         for i, s in zip(*np.nonzero(value)):
@@ -440,7 +440,7 @@ def mis_weights_vcm_data(scene: Scene, radius: float, seed: int = 3, mis: str = 
         out[key] = dict(nums, vcm_weights=c, vcm_merge_weights=m)
     if out["long"] is not None and "sampled_at" in out["long"]:
         px, i = out["long"]["sampled_at"]
-        pos, _, value, _, _, _, all_conn, all_merge = sample_vcm_paths(
+        pos, _, value, _, _, _, all_conn, all_merge, _ = sample_vcm_paths(
             sd, k, px, seed, 48, heuristic, float(beta), float(radius), True,
             np.ones(k + 2, dtype=np.bool_))
         if value[i, s2] == 0 or not np.allclose(pos[i, s2], out["long"]["pos"], rtol=0, atol=1e-12):
