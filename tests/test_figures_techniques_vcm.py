@@ -51,6 +51,7 @@ def _not_blank(path):
     assert (np.abs(grey - grey[2, 2]) > 30).mean() > 0.03, path.name
 
 
+@pytest.mark.slow
 def test_cli_merge_writes_the_vcm_figures(tmp_path):
     out = tmp_path / "figs"
     r = run("techniques", "cornell", "--length", "4", "--merge", "0.01", "--spp", "8",
@@ -201,6 +202,7 @@ def test_no_merging_at_a_specular_vertex_of_a_path():
     assert found >= 3
 
 
+@pytest.mark.slow
 def test_the_pools_caustic_path_merges_at_the_bottom_only(tmp_path):
     """The diagram of the rule: a pool path with specular (water) and smooth (bottom) inner
     vertices; the merges at the water get weight 0 and the technique model's reason, the

@@ -254,6 +254,7 @@ def test_key_m_toggles_vcm_and_the_strips_tables_and_scene_show_the_merges(inspe
     assert len([r for r in v.strip_rows if r["kind"] == "share"]) == 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("size", [(960, 840), (1280, 720), (1600, 900), (1920, 1080)])
 def test_layout_fits_with_vcm_on(size):
     """No overlapping or clipped text with the merging rows at k = 8 (the most rows)."""
@@ -277,6 +278,7 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=900, env=env)
 
 
+@pytest.mark.slow
 def test_cli_inspect_cornell_with_merge_writes_a_screenshot(tmp_path):
     """The command as a user types it (1024 spp, 128 pixels: a few seconds once compiled)."""
     out = tmp_path / "x.png"

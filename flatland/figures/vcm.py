@@ -156,6 +156,8 @@ def floor_blurred(scene: Scene, radius: float, n_u: int = 400) -> np.ndarray:
 
 
 RADII = tuple(0.32 * 2.0 ** (-h / 2) for h in range(15))[::-1]   # 0.0025 … 0.32, steps of √2
+#: points per pixel of the closed forms behind the exact bias
+N_U = 20000
 #: the budgets of the equal-time curves (CPU seconds)
 BUDGETS = (0.1, 1.0, 10.0, 100.0)
 
@@ -169,6 +171,10 @@ def radius_numbers(quick: bool = False, seed: int = 0) -> dict:
     error against the exact image)."""
     scene = point_light_floor(blocker=True, pixels=64)
     exact = quadrature_image(scene, 2)
+    # the bias against the closed form at r = 0, integrated over the pixels the same way
+    # and finely (N_U points a pixel: a jump sampled by n points is off by ~jump/n), so
+    # that the pixel integration's own error does not pose as a bias
+    unblurred = floor_blurred(scene, 0.0, n_u=N_U)
     spp = 48 if quick else 400
     rows = []
     render_vcm(scene, 2, spp=2, seed=seed, radius=RADII[0], merge_only=True)     # compiled
@@ -176,9 +182,9 @@ def radius_numbers(quick: bool = False, seed: int = 0) -> dict:
         c0 = time.process_time()
         res = render_vcm(scene, 2, spp=spp, seed=seed, radius=r, merge_only=True)
         cpu = (time.process_time() - c0) / spp
-        pred = floor_blurred(scene, r)
+        pred = floor_blurred(scene, r, n_u=N_U)
         rows.append(dict(radius=r, cpu_per_iteration=cpu, image=res.image, stderr=res.image_stderr,
-                         predicted=pred, bias2=float(np.mean((pred - exact) ** 2)),
+                         predicted=pred, bias2=float(np.mean((pred - unblurred) ** 2)),
                          variance=float(np.mean(res.image_stderr ** 2) * spp),
                          z_vs_predicted=float((res.image - pred).mean()
                                               / (math.sqrt((res.image_stderr ** 2).sum()) / len(pred)))))
@@ -296,7 +302,7 @@ def _draw_radius(nums, path):
     ax.loglog(r, var[0] * r[0] / r, ":", color="tab:blue", lw=1, label="∝ 1/r (the 2D kernel's 1/(2r))")
     ax.set_xlabel("merging radius r")
     ax.set_title("Bias and variance against r (BPM, k = 2)", fontsize=10)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 0.82))
     ax = axes[1]
     for T, colour in zip(BUDGETS, ("tab:orange", "tab:green", "tab:purple", "tab:brown")):
         mse = np.array([x["mse_at"][T] for x in rows])
