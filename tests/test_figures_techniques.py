@@ -40,6 +40,7 @@ def cornell():
     return scene, compile_scene(scene)
 
 
+@pytest.mark.slow   # a subprocess rendering three figures: CI's slow suite
 def test_cli_writes_three_sensible_figures(tmp_path):
     out = tmp_path / "figs"
     r = run("techniques", "cornell", "--length", "4", "--out", str(out), "--spp", "32")
@@ -61,6 +62,7 @@ def test_cli_writes_three_sensible_figures(tmp_path):
     assert (chroma > 60).mean() > 0.005, "the weight strips (viridis) are missing"
 
 
+@pytest.mark.slow   # a subprocess rendering three figures: CI's slow suite
 def test_cli_quiet_and_errors(tmp_path):
     r = run("techniques", "cornell", "--length", "2", "--out", str(tmp_path), "--spp", "4",
             "--quiet")
@@ -76,6 +78,7 @@ def test_cli_quiet_and_errors(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow   # a subprocess rendering three figures: CI's slow suite
 def test_figures_are_deterministic(tmp_path, cornell):
     scene, _ = cornell
     a = write_technique_figures(scene, 3, tmp_path / "a", spp=8, seed=5)

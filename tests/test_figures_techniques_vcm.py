@@ -28,6 +28,11 @@ from flatland.technique import Technique
 
 from test_figures_techniques import FIGURES, run
 
+# the VCM technique figures compile the VCM diagnostics (sample_vcm_paths): CI's
+# slow suite runs them, so that the README's command stays under 5 minutes with a
+# cold kernel cache
+pytestmark = pytest.mark.slow
+
 VCM_FIGURES = ("technique_table_vcm.png", "all_techniques_vcm.png", "mis_weights_vcm.png")
 
 

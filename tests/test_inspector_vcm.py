@@ -29,6 +29,11 @@ from flatland.reference.contribution import measurement_contribution  # noqa: E4
 from flatland.reference.mis import PathPdfs  # noqa: E402
 from flatland.technique import Technique, merging_techniques  # noqa: E402
 
+# the inspector under VCM compiles its own diagnostics (sample_vcm_paths,
+# sample_merge_paths): CI's slow suite runs it, so that the README's command stays
+# under 5 minutes with a cold kernel cache
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

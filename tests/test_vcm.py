@@ -61,13 +61,13 @@ def test_radius_schedule_is_the_2d_rule():
     assert np.array_equal(radius_schedule(0.1, 0.5, 4, first=3), radius_schedule(0.1, 0.5, 7)[3:])
 
 
-# the fast suite checks two scenes (diffuse, glass and a segment lamp; the pool's caustic
-# merges); the slow one every other built-in and reference scene (mirrors, glossy, point
-# lights, lenses)
-WEIGHT_SCENES = ["cornell", "pool"] + [
-    pytest.param(name, marks=pytest.mark.slow)
-    for name in ("mirror_lamp", "emitting_thin_lens", "furnace", "glossy_plates", "thin_lens",
-                 "veach_mis", "point_light_floor", "light_two_walls", "emitting_pinhole")]
+# every built-in and reference scene, in the slow suite: the comparison compiles the VCM
+# diagnostics (sample_vcm_paths), which the README's command leaves out to stay under 5
+# minutes cold
+WEIGHT_SCENES = [pytest.param(name, marks=pytest.mark.slow)
+                 for name in ("cornell", "pool", "mirror_lamp", "emitting_thin_lens", "furnace",
+                              "glossy_plates", "thin_lens", "veach_mis", "point_light_floor",
+                              "light_two_walls", "emitting_pinhole")]
 
 
 @pytest.mark.parametrize("name", WEIGHT_SCENES)
