@@ -78,7 +78,7 @@ def test_cli_quiet_and_errors(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr
 
 
-@pytest.mark.slow   # a subprocess rendering three figures: CI's slow suite
+@pytest.mark.slow   # renders the three figures twice: CI's slow suite
 def test_figures_are_deterministic(tmp_path, cornell):
     scene, _ = cornell
     a = write_technique_figures(scene, 3, tmp_path / "a", spp=8, seed=5)
