@@ -13,13 +13,12 @@ import numpy as np
 from .bsdf import bsdf_eval, bsdf_pdf, bsdf_sample
 from .camera import camera_sample_ray
 from .lights import sample_light_direction, sample_light_point
-from .merging import merge_accepts, merge_length
+from .merging import merge_accepts, merge_length, mergeable
 from .mis import (all_vcm_weights, all_weights, gather_path_pdfs, mis_buffers, mis_weight,
                   vcm_buffers, vcm_weight)
 from .rng import seed_stream
-from .subpath import (F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, I_DELTA, I_KIND, I_LIGHT, I_SEG,
-                      L_X, L_Y, NF, NI, NL, SURFACE_VERTEX, camera_subpath, light_subpath,
-                      subpath_buffers)
+from .subpath import (F_PDF_AREA_FWD, F_PDF_AREA_REV, F_PX, F_PY, I_LIGHT, I_SEG, L_X, L_Y, NF,
+                      NI, NL, camera_subpath, light_subpath, subpath_buffers)
 from .techniques import technique_contribution
 from .vcm import merge_estimate
 
@@ -278,7 +277,7 @@ def sample_merge_paths(sd, k, pixel, seed, n, heuristic, beta, radius, enabled, 
             nL[p] = light_subpath(sd, st, maxv, LF[p], LI[p], LLF[p], LLI[p])
         for i in range(1, k):
             zc = k - i
-            if zc >= nC or Ci[zc, I_KIND] != SURFACE_VERTEX or Ci[zc, I_DELTA] != 0:
+            if zc >= nC or not mergeable(Ci, zc):
                 continue
             zx, zy = Cf[zc, F_PX], Cf[zc, F_PY]
             zseg = Ci[zc, I_SEG]
@@ -286,7 +285,7 @@ def sample_merge_paths(sd, k, pixel, seed, n, heuristic, beta, radius, enabled, 
             if not ell_z > 0.0:
                 continue
             for p in range(P):
-                if i >= nL[p] or LI[p, i, I_KIND] != SURFACE_VERTEX or LI[p, i, I_DELTA] != 0:
+                if i >= nL[p] or not mergeable(LI[p], i):
                     continue
                 if not merge_accepts(LI[p, i, I_SEG], LF[p, i, F_PX], LF[p, i, F_PY], zseg, zx, zy,
                                      radius):

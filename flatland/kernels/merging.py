@@ -24,11 +24,18 @@ import math
 import numba
 import numpy as np
 
-from .subpath import F_PX, F_PY, I_DELTA, I_KIND, I_SEG, SURFACE_VERTEX
+from .subpath import F_PX, F_PY, I_DELTA, I_KIND, SURFACE_VERTEX
 
 # large odd multipliers of the cell hash (any pair that spreads neighbouring cells)
 _HX = 73856093
 _HY = 19349663
+
+
+@numba.njit(cache=True)
+def mergeable(vi, v):
+    """Whether vertex v of a sub-path (its int row ``vi[v]``) can be merged at: a surface
+    vertex that does not scatter by a delta (docs/vertex_merging.md: no density there)."""
+    return vi[v, I_KIND] == SURFACE_VERTEX and vi[v, I_DELTA] == 0
 
 
 @numba.njit(cache=True)
@@ -84,7 +91,7 @@ def build_grid(LF, LI, nL, r, start, items, buckets):
     n = 0
     for p in range(nL.shape[0]):
         for v in range(1, nL[p]):
-            if LI[p, v, I_KIND] != SURFACE_VERTEX or LI[p, v, I_DELTA] != 0:
+            if not mergeable(LI[p], v):
                 continue
             b = _bucket(np.int64(math.floor(LF[p, v, F_PX] / cell)),
                         np.int64(math.floor(LF[p, v, F_PY] / cell)), mask)

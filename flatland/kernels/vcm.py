@@ -37,12 +37,13 @@ import numba
 import numpy as np
 
 from .bsdf import bsdf_eval
-from .merging import build_grid, grid_arrays, grid_buckets, merge_accepts, merge_length
+from .merging import (build_grid, grid_arrays, grid_buckets, merge_accepts, merge_length,
+                      mergeable)
 from .mis import vcm_buffers, vcm_weight
 from .nrt import borrow, hold, scene_ref
 from .rng import seed_stream
-from .subpath import (F_BETA, F_NX, F_NY, F_PX, F_PY, F_WX, F_WY, I_DELTA, I_KIND, I_MAT, I_SEG,
-                      NF, NI, NL, SURFACE_VERTEX, camera_subpath, light_subpath)
+from .subpath import (F_BETA, F_NX, F_NY, F_PX, F_PY, F_WX, F_WY, I_MAT, I_SEG, NF, NI, NL,
+                      camera_subpath, light_subpath)
 from .technique import splats
 from .techniques import technique_contribution
 
@@ -182,7 +183,7 @@ def run_iterations(sd, kmin, kmax, c, n_iter, n_chunks, first, seed, heuristic, 
             for zc in range(1, nC[j]):
                 if zc + 1 > kmax:
                     break
-                if Ci[zc, I_KIND] != SURFACE_VERTEX or Ci[zc, I_DELTA] != 0:
+                if not mergeable(Ci, zc):
                     continue
                 zx, zy = Cf[zc, F_PX], Cf[zc, F_PY]
                 seg = Ci[zc, I_SEG]
