@@ -360,6 +360,13 @@ def path_note(s: int, k: int) -> str | None:
     return None
 
 
+def vertex_dot(draw, c, r, ring, color):
+    """A path vertex: a dot of radius r (px) at canvas point c in a white ring of width ring."""
+    draw.ellipse([c[0] - r - ring, c[1] - r - ring, c[0] + r + ring, c[1] + r + ring],
+                 fill=(255, 255, 255))
+    draw.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=color)
+
+
 def draw_path(draw, tf: Transform, points, s: int, light_color=LIGHT_PATH,
               camera_color=CAMERA_PATH, connection_color=CONNECTION, width: float = 3.0,
               radius: float = 5.5, arrows: bool = True, labels: bool = True,
@@ -393,11 +400,7 @@ def draw_path(draw, tf: Transform, points, s: int, light_color=LIGHT_PATH,
     r = tf.px(radius)
     ring = tf.px(1.6)
     for i in range(k + 1):
-        color = light_color if i < s else camera_color
-        c = P[i]
-        draw.ellipse([c[0] - r - ring, c[1] - r - ring, c[0] + r + ring, c[1] + r + ring],
-                     fill=(255, 255, 255))
-        draw.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=color)
+        vertex_dot(draw, P[i], r, ring, light_color if i < s else camera_color)
     if labels:
         f = font(round(tf.px(label_size)))
         placed = list(tf.canvas(np.asarray(tf.keep_clear, float))) if tf.keep_clear else []

@@ -1104,9 +1104,7 @@ def draw_merge_path(draw, tf, pos, i: int, geo: dict, light_color=dr.LIGHT_PATH,
     # y_i beside x_i when the radius shows, else under it (x_i is the path's vertex)
     dots.insert(i if rr <= 4 * rad else len(dots), (Y, light_color, rad))
     for c, color, r in dots:
-        draw.ellipse([c[0] - r - ring, c[1] - r - ring, c[0] + r + ring, c[1] + r + ring],
-                     fill=(255, 255, 255))
-        draw.ellipse([c[0] - r, c[1] - r, c[0] + r, c[1] + r], fill=color)
+        dr.vertex_dot(draw, c, r, ring, color)
     if labels:
         f = font(round(tf.px(label_size)))
         placed = list(tf.canvas(np.asarray(tf.keep_clear, float))) if tf.keep_clear else []
