@@ -50,6 +50,37 @@ def test_cached_text_draws_the_pixels_matplotlib_draws():
     plt.close(cached)
 
 
+@pytest.mark.skipif(not AVAILABLE, reason="this matplotlib has no FT2Font._layout")
+@pytest.mark.filterwarnings("ignore:Glyph .* missing from font")   # ℓ: tofu in two fonts
+def test_cached_metrics_are_matplotlibs_on_random_strings():
+    """A line's (width, height, descent) from the cached layout equal what Agg's
+    ``set_text`` measures, to the bit, for random strings of the inspector's characters
+    and some it never uses (kerned pairs, ligatures, missing glyphs), fonts, sizes, dpi."""
+    import random
+
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.font_manager import FontProperties
+
+    from flatland.inspector.text import text_metrics
+    rng = random.Random(7)
+    alphabet = "0123456789.e+-±·=/ ()[],:;…→←Σσηℓ×√ fiflffi AVTaWJ_pqy"
+    fig = plt.figure()
+    n = 0
+    for dpi in (100, 200, 72.5):
+        fig.set_dpi(dpi)
+        renderer = fig.canvas.get_renderer()
+        for family in ("DejaVu Sans", "DejaVu Sans Mono", "DejaVu Serif"):
+            for size in (7.3, 9.5, 12.0, 15.25):
+                prop = FontProperties(family=family, size=size, weight=rng.choice(["normal", "bold"]))
+                for _ in range(40):
+                    s = "".join(rng.choice(alphabet) for _ in range(rng.randint(1, 45)))
+                    want = RendererAgg.get_text_width_height_descent(renderer, s, prop, False)
+                    assert text_metrics(renderer, s, prop, False) == want, (family, size, dpi, s)
+                    n += 1
+    plt.close(fig)
+    assert n == 3 * 3 * 4 * 40
+
+
 def test_the_inspector_draws_its_texts_from_cached_glyphs():
     ins = Inspector(load_scene("cornell").with_camera(pixels=48), length=2, spp=16, live=False)
     try:

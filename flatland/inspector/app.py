@@ -30,10 +30,10 @@ nothing left to do the timer stops and nothing draws: the kernel goes idle.  A c
 that restarts the render is drawn by the timer with its first passes (a render that
 would end soon after is drawn once, finished), the image before the pixel's paths; a
 click draws at once, with the paths of the pixel's first batch of sub-path pairs (the
-larger batch, where a technique found none, follows at the next tick).  Where the
-canvas can blit (Tk, Qt, Agg) a draw redraws only the changed panels over a cached
-background; under ipympl every draw is whole.  The texts are drawn from cached glyphs
-(:mod:`flatland.inspector.text`).
+larger batch, where a technique found none, follows at the next tick).  A draw redraws
+only the changed panels over a cached background (every Agg canvas: Tk, Qt, Agg and
+ipympl's, where the blit is sent as one diff frame, :mod:`flatland.inspector.frames`);
+the texts are drawn from cached glyphs (:mod:`flatland.inspector.text`).
 :class:`Inspector`'s ``click_pixel``, ``drag_light``, ``scroll_light``, ``press_key``,
 ``set_length`` … drive the same handlers with synthesized events, for tests, scripted
 figures and the benchmark (:mod:`flatland.bench.inspector`).
@@ -54,6 +54,7 @@ from matplotlib.widgets import RadioButtons, Slider
 
 from ..errors import SceneError
 from ..kernels.mis import HEURISTICS
+from .frames import sends_frames, use_fast_frames
 from .state import InspectorState
 from .view import ACCENT, BG, COOL, FG, InspectorView
 
@@ -72,6 +73,20 @@ def in_notebook() -> bool:
 
 def _inline() -> bool:
     return "inline" in matplotlib.get_backend()
+
+
+def can_blit(canvas) -> bool:
+    """Whether the inspector blits on ``canvas``: every Agg canvas can (it has
+    ``copy_from_bbox`` and ``restore_region``), Tk's, Qt's, Agg's own and the webagg
+    canvas that ipympl draws on.
+
+    matplotlib does not advertise blitting on webagg (``supports_blit`` is False there)
+    because its widgets' blitting misbehaved in notebooks; the inspector's blit is its
+    own — restore the changed panels, draw their artists, send one frame — and the
+    frames a browser receives are checked against a whole draw
+    (tests/test_inspector_frames.py, and in a real browser tests/test_inspector_real.py).
+    """
+    return hasattr(canvas, "copy_from_bbox") and hasattr(canvas, "restore_region")
 
 
 class Inspector:
@@ -120,10 +135,11 @@ class Inspector:
         self.draw_log = deque(maxlen=64)
         self._picture = None             # what the requested draw shows (for draw_log)
         self._picture_revision = None   # the render revision the latest picture showed
-        # Agg canvases (Tk, Qt, Agg itself) blit; ipympl's cannot (it sends whole PNG diffs);
-        # blit=False draws the whole figure every time, as under ipympl (for the benchmark)
-        can = bool(getattr(fig.canvas, "supports_blit", False)) and not in_notebook()
+        # blit=False draws the whole figure every time (for the benchmark and the tests)
+        can = can_blit(fig.canvas)
         self.blit = can if blit is None else bool(blit) and can
+        self._one_blit = sends_frames(fig.canvas)
+        self.fast_frames = use_fast_frames(fig.canvas)
         self._background = None
         self._background_key = None
         self.drag_render_seconds: list[float] = []   # first-pass times during drags
@@ -276,7 +292,7 @@ class Inspector:
         else changed since it was cached; else ask for a full draw when idle."""
         self._draw_requested = time.perf_counter()
         if self.blit and self._background is not None \
-                and self._background_key == self.view.layout_revision():
+                and self._background_key == self._background_now():
             self._set_animated(True)
             self._blit_dynamic(groups)
             self.blits += 1
@@ -285,6 +301,12 @@ class Inspector:
         self._draw_pending = True
         self._set_animated(self.blit)
         self.fig.canvas.draw_idle()
+
+    def _background_now(self):
+        """What a cached background must have been drawn with: the static artists, the
+        canvas's size and dpi (ipympl changes them on a resize or a high-density screen)."""
+        return (self.view.layout_revision(), self.fig.canvas.get_width_height(physical=True),
+                self.fig.dpi)
 
     def _set_animated(self, flag: bool):
         for a in self.view.dynamic_artists():
@@ -306,7 +328,7 @@ class Inspector:
             for a in dynamic[name]:
                 if a.get_visible():
                     self.fig.draw_artist(a)
-        if groups is None or not restore:
+        if groups is None or not restore or self._one_blit:
             canvas.blit(self.fig.bbox)
         else:
             from matplotlib.transforms import Bbox
@@ -316,12 +338,14 @@ class Inspector:
 
     def _on_draw(self, event):
         """After a full draw (without the dynamic artists, when blitting): cache it, draw them."""
+        if self.fig.canvas.is_saving():     # savefig's own draw, of every artist: not shown
+            return
         if self.blit:
             canvas = self.fig.canvas
             dynamic = self.view.dynamic_artists()
             if all(a.get_animated() for a in dynamic):     # a clean background: keep it
                 self._background = canvas.copy_from_bbox(self.fig.bbox)
-                self._background_key = self.view.layout_revision()
+                self._background_key = self._background_now()
             else:                                        # drawn in it: the next draw is whole
                 self._background = None
             self._set_animated(True)

@@ -15,7 +15,13 @@ glyphs per refinement pass, and drawing them cost ~0.1 s, more than the pass its
   sit at fixed positions, so after a few draws every digit at every column is cached;
 * the bitmap of each line, by (string, font properties, dpi, phase): the glyphs' put
   together as Agg blends them one over another, coverage 1 − Π(1 − a_i), so that an
-  unchanged line costs one ``draw_text_image`` call.
+  unchanged line costs one ``draw_text_image`` call;
+* each string's metrics, the (width, height, descent) that ``Text`` lays a line out
+  with, from the same layout: FreeType lays a new string out once, not twice (a new
+  number costs ~8 µs a character each time).  matplotlib's ``set_text`` makes the width
+  the pen's end, x of the last glyph plus its hinted advance, and the height and
+  descent those of the union of the glyphs' control boxes at their pen positions, in
+  1/64 px; ``tests/test_inspector_drawing.py`` compares both on random strings.
 
 The pixels are matplotlib's own (the same glyphs at the same places, blended by the
 same call, to a rounding of the coverage where two glyphs overlap);
@@ -50,19 +56,59 @@ _lines: dict = {}
 
 
 def _layout(renderer, s, prop, mtext):
-    """The glyphs of ``s``: ((font, glyph index, x, y), …), x and y in pixels from the pen."""
+    """The glyphs of ``s``: ((font, glyph index, x, y), …), x and y in pixels from the pen,
+    and its metrics (:func:`_metrics`)."""
     features = mtext.get_fontfeatures() if mtext is not None else None
     language = mtext.get_language() if mtext is not None else None
     key = (s, prop, renderer.dpi, None if features is None else tuple(features), language)
     items = _layouts.get(key)
     if items is None:
         font = renderer._prepare_font(prop)
-        items = tuple((i.ft_object, i.glyph_index, i.x, i.y) for i in font._layout(
+        glyphs = tuple((i.ft_object, i.glyph_index, i.x, i.y) for i in font._layout(
             s, flags=get_hinting_flag(), features=features, language=language))
+        items = (glyphs, _metrics(glyphs, prop.get_size_in_points(), renderer.dpi))
         if len(_layouts) >= CACHE_LIMIT:
             _layouts.clear()
         _layouts[key] = items
     return items
+
+
+def _metrics(glyphs, size, dpi):
+    """(width, height, descent) in px of a laid-out string, as ``set_text`` measures it:
+    the width is the pen's end (the last glyph's x plus its hinted advance), the height
+    and descent those of the union of the glyphs' control boxes, all in 1/64 px."""
+    if not glyphs:
+        return 0.0, 0.0, 0.0
+    flags = get_hinting_flag()
+    y0 = y1 = None
+    for font, index, x, y in glyphs:
+        (_, b0, _, b1), advance = _box(font, size, dpi, index, flags)
+        py = round(0x40 * y)
+        y0 = b0 + py if y0 is None else min(y0, b0 + py)
+        y1 = b1 + py if y1 is None else max(y1, b1 + py)
+    end = round(0x40 * glyphs[-1][2]) + advance
+    return end / 64.0, (y1 - y0) / 64.0, -y0 / 64.0
+
+
+def _box(font, size, dpi, index, flags):
+    """((x0, y0, x1, y1) control box, hinted advance) of a glyph, in 1/64 px."""
+    key = ("box", id(font), size, dpi, index, flags)
+    b = _glyphs.get(key)
+    if b is None:
+        font.set_size(size, dpi)
+        g = font.load_glyph(index, flags)
+        b = (tuple(g.bbox), g.horiAdvance, font)     # font: keeps id(font)
+        if len(_glyphs) >= CACHE_LIMIT:
+            _glyphs.clear()
+        _glyphs[key] = b
+    return b[:2]
+
+
+def text_metrics(renderer, s, prop, ismath, mtext=None):
+    """``RendererAgg.get_text_width_height_descent`` from the cached layout (plain text)."""
+    if ismath or not s:
+        return RendererAgg.get_text_width_height_descent(renderer, s, prop, ismath)
+    return _layout(renderer, s, prop, mtext)[1]
 
 
 def _glyph(font, size, dpi, index, fx, fy, flags):
@@ -91,7 +137,7 @@ def _line(renderer, s, prop, mtext, fx, fy):
         return line
     size, dpi, flags = prop.get_size_in_points(), renderer.dpi, get_hinting_flag()
     placed = []
-    for font, index, dx, dy in _layout(renderer, s, prop, mtext):
+    for font, index, dx, dy in _layout(renderer, s, prop, mtext)[0]:
         # the pen position in 1/64 px, as RendererAgg computes it
         px, py = round(0x40 * (fx + dx)), round(0x40 * (fy + dy))
         buf, left, top, _ = _glyph(font, size, dpi, index, px & 63, py & 63, flags)
@@ -136,11 +182,14 @@ class CachedText(Text):
         if not (AVAILABLE and type(renderer) is RendererAgg) or self.get_path_effects() \
                 or self.get_usetex():
             return super().draw(renderer)
-        renderer.draw_text = partial(draw_text, renderer)   # for this text only
+        # for this text only: its lines' metrics and glyphs from the caches
+        renderer.draw_text = partial(draw_text, renderer)
+        renderer.get_text_width_height_descent = partial(text_metrics, renderer, mtext=self)
         try:
             super().draw(renderer)
         finally:
             del renderer.draw_text
+            del renderer.get_text_width_height_descent
 
 
 def cache_glyphs(fig) -> int:

@@ -455,7 +455,7 @@ class InspectorView:
             child.remove()
         self._strip_artists, self._row_labels = [], []
         self.strip_rows, self.strip_values = [], {}
-        k, P, fs = im.length, len(im.image), self.layout.font
+        P, fs = len(im.image), self.layout.font
         rows = self.state.technique_rows(im)
         # a row's key s: the connection's s, or the merging technique itself
         keys = [r["technique"] if r["technique"].is_merge else r["technique"].s for r in rows]
@@ -713,7 +713,7 @@ class InspectorView:
     def _path_table(self, show: bool = True):
         """The selected path: its pdf under every technique, the sample counts and its weights."""
         st = self.state
-        k, j, S = st.length, st.pixel, st.length + 2
+        j, S = st.pixel, st.length + 2
         line, lines = self.layout.table_line, self._path_lines
         for t in lines:
             t.set_text("")

@@ -1,0 +1,147 @@
+"""The frames a notebook's inspector sends its page, encoded quickly.
+
+ipympl's canvas is matplotlib's webagg canvas: every draw or blit ends in a *frame*, a
+PNG of the whole figure that is either ``full`` or a ``diff`` (the changed pixels, fully
+transparent elsewhere), which the page draws over what it shows.  matplotlib encodes
+it with Pillow at zlib's default level: about 22 ms for the notebook's 960 × 840 px,
+four times that on a high-density screen, however little changed — more than a
+refinement's picture takes to draw.  :func:`use_fast_frames` gives one canvas a frame
+maker of its own with the same frames (the same pixels, the same modes), each scanline
+unfiltered and deflated at zlib level 1, and the rows without a change spliced in
+already deflated: about twice the bytes, a fifth of the time
+(``flatland bench --inspector`` measures it on its notebook page).
+"""
+
+from __future__ import annotations
+
+import struct
+import types
+import zlib
+
+import numpy as np
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: what a canvas must have for :func:`use_fast_frames` (matplotlib's webagg canvas state)
+WEBAGG_STATE = ("get_diff_image", "get_renderer", "set_image_mode", "_png_is_old", "_force_full",
+                "_last_buff")
+
+
+def sends_frames(canvas) -> bool:
+    """Whether each draw or blit of ``canvas`` sends a frame of the whole figure (webagg,
+    ipympl), whatever the box blitted: then a picture is one blit, not one a panel."""
+    from matplotlib.backends.backend_webagg_core import FigureCanvasWebAggCore
+    return isinstance(canvas, FigureCanvasWebAggCore)
+
+
+def _chunk(kind: bytes, data: bytes) -> bytes:
+    """A PNG chunk: length, type, data, CRC-32 of type and data (big-endian)."""
+    return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+
+#: zlib's header for a 32 KiB window and its fastest levels; (0x78 · 256 + 0x01) % 31 = 0
+ZLIB_HEADER = b"\x78\x01"
+#: a final, empty deflate block (fixed codes, at once the end of block)
+FINAL_BLOCK = b"\x03\x00"
+ADLER_BASE = 65521
+_zero_blocks: dict = {}
+
+
+def _deflated(data, level: int) -> bytes:
+    """``data`` as raw deflate blocks that end on a byte and refer to nothing before them
+    (a full flush): such pieces, laid end to end, are one deflate stream."""
+    c = zlib.compressobj(level, zlib.DEFLATED, -15)
+    return c.compress(data) + c.flush(zlib.Z_FULL_FLUSH)
+
+
+def _deflated_zeros(n: int, level: int) -> bytes:
+    """``n`` zero bytes deflated (as :func:`_deflated`), from cached pieces of 2^k bytes ·
+    the row length: a frame's unchanged rows cost no compression."""
+    out = []
+    for k in range(n.bit_length()):
+        if n >> k & 1:
+            key = (1 << k, level)
+            if key not in _zero_blocks:
+                _zero_blocks[key] = _deflated(bytes(1 << k), level)
+            out.append(_zero_blocks[key])
+    return b"".join(out)
+
+
+def encode_png(rgba: np.ndarray, level: int = 1, rows=None) -> bytes:
+    """A PNG of an (H, W, 4) uint8 image: 8-bit RGBA, not interlaced, every scanline with
+    filter type 0 (none), one IDAT deflated at zlib ``level``.
+
+    ``rows``: (indices, their pixels), the only rows that are not all zero (``rgba`` is
+    then only its shape); the zero rows are spliced in already deflated and enter the
+    Adler-32 checksum in closed form (n zero bytes: A stays, B += n·A mod 65521)."""
+    H, W, channels = rgba.shape
+    if channels != 4:
+        raise ValueError(f"encode_png: an (H, W, 4) RGBA image, got shape {rgba.shape}")
+    if rows is None:
+        index, pixels = np.arange(H), np.ascontiguousarray(rgba, dtype=np.uint8)
+    else:
+        index, pixels = np.asarray(rows[0], np.int64), np.asarray(rows[1], np.uint8)
+    line = 1 + 4 * W
+    pieces, adler, at = [ZLIB_HEADER], 1, 0
+    for start, stop in _runs(index):            # runs of consecutive rows that may be non-zero
+        if index[start] > at:                   # the zero rows before them
+            n = int(index[start] - at) * line
+            pieces.append(_deflated_zeros(n, level))
+            a, b = adler & 0xFFFF, adler >> 16
+            adler = ((b + n * a) % ADLER_BASE) << 16 | a
+        scanlines = np.zeros((stop - start, line), np.uint8)   # filter byte 0, then the row
+        scanlines[:, 1:] = pixels[start:stop].reshape(stop - start, 4 * W)
+        pieces.append(_deflated(scanlines, level))
+        adler = zlib.adler32(scanlines, adler)
+        at = int(index[stop - 1]) + 1
+    if at < H:
+        n = (H - at) * line
+        pieces.append(_deflated_zeros(n, level))
+        a, b = adler & 0xFFFF, adler >> 16
+        adler = ((b + n * a) % ADLER_BASE) << 16 | a
+    pieces += [FINAL_BLOCK, struct.pack(">I", adler)]
+    header = struct.pack(">IIBBBBB", W, H, 8, 6, 0, 0, 0)   # depth 8, colour type 6: RGBA
+    return (PNG_SIGNATURE + _chunk(b"IHDR", header) + _chunk(b"IDAT", b"".join(pieces))
+            + _chunk(b"IEND", b""))
+
+
+def _runs(index):
+    """(start, stop) positions in ``index`` of its runs of consecutive values."""
+    if len(index) == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(index) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    stops = np.concatenate([breaks, [len(index)]])
+    return list(zip(starts.tolist(), stops.tolist()))
+
+
+def _next_frame(canvas):
+    """The canvas's next frame (None if nothing was drawn since the last): full when the
+    page asked for one, the size changed or a pixel is not opaque (a diff cannot show
+    those), else the pixels that differ from the last frame's, zero elsewhere — only the
+    rows with a change are looked at twice, copied and compressed."""
+    if not canvas._png_is_old:
+        return None
+    rgba = np.asarray(canvas.get_renderer().buffer_rgba())
+    # a pixel a word, R in the low byte and alpha in the high one: one comparison each
+    now = rgba.view("<u4")[..., 0]
+    last, full = canvas._last_buff, canvas._force_full
+    canvas._force_full = canvas._png_is_old = False
+    if full or now.shape != last.shape or last.dtype != now.dtype or (now < 0xFF000000).any():
+        canvas.set_image_mode("full")
+        canvas._last_buff = now.copy()
+        return encode_png(rgba)
+    canvas.set_image_mode("diff")
+    changed = now != last
+    rows = np.flatnonzero(changed.any(axis=1))
+    diff = np.where(changed[rows], now[rows], 0)
+    last[rows] = now[rows]                     # the page now shows them
+    return encode_png(rgba, rows=(rows, diff.view(np.uint8).reshape(len(rows), now.shape[1], 4)))
+
+
+def use_fast_frames(canvas) -> bool:
+    """Give a webagg canvas :func:`_next_frame` as its frame maker; whether it did (not on
+    other canvases, nor on a webagg whose state is not the one this knows)."""
+    if not sends_frames(canvas) or not all(hasattr(canvas, name) for name in WEBAGG_STATE):
+        return False
+    canvas.get_diff_image = types.MethodType(_next_frame, canvas)
+    return True
