@@ -3,10 +3,11 @@
 (a) JupyterLab is started on localhost with a notebook that calls ``flatland.inspect``;
     headless Chromium (selenium) runs its cells, clicks a pixel of the combined strip on
     the ipympl canvas, and the test checks that the inspector's pixel changed (a cell
-    prints it), that the canvas's pixel table changed, and that the kernel goes idle
+    prints it), that the canvas's pixel table changed, that the kernel goes idle
     after the click and stays idle (the server's ``/api/kernels`` execution state and
     last activity: a figure redrawing without end, as RadioButtons' blitting did under
-    ipympl, shows as activity).
+    ipympl, shows as activity), and that the canvas the browser shows — blitted panels
+    sent as diff frames — is the figure drawn whole by Agg.
 (b) A real TkAgg window under Xvfb is clicked with xdotool; the test checks the pixel
     changed and compares a screenshot of the window's canvas with the figure rendered
     by Agg.
@@ -67,12 +68,14 @@ NOTEBOOK_CELLS = [
     "print('READY', ins.state.pixel)",
     "x, y = ins.strip_point(90)\nW, H = ins.fig.canvas.get_width_height(physical=True)\nprint('POINT', x, y, W, H)",
     "print('PIXEL', ins.state.pixel, ins.state.technique, ins.state.done)",
+    "ins.save(WHOLE)\nprint('SAVED', ins.blits, ins.fast_frames, *ins.fig.canvas.get_width_height(physical=True))",
 ]
 
 
 def _notebook(path):
+    cells = [c.replace("WHOLE", repr(str(path.parent / "whole.png"))) for c in NOTEBOOK_CELLS]
     nb = {"cells": [{"cell_type": "code", "metadata": {}, "source": c, "outputs": [],
-                     "execution_count": None} for c in NOTEBOOK_CELLS],
+                     "execution_count": None} for c in cells],
           "metadata": {"kernelspec": {"name": "python3", "display_name": "Python 3",
                                       "language": "python"}},
           "nbformat": 4, "nbformat_minor": 5}
@@ -185,8 +188,20 @@ def test_jupyterlab_click_changes_the_pixel_and_the_kernel_goes_idle(tmp_path):
         h, w = before.shape[:2]
         region = (slice(int(0.6 * h), h), slice(int(0.35 * w), w))
         assert np.abs(after[region].astype(float) - before[region]).mean() > 0.5
+        # what the page shows, built from the blitted panels' diff frames, is the figure
+        # drawn whole (saved by the kernel after the click)
+        saved = run_cell(5, "SAVED").split("SAVED")[1].split()
+        blits, fast, W, H = int(saved[0]), saved[1] == "True", int(saved[2]), int(saved[3])
+        assert blits >= 1 and fast, saved
+        from PIL import Image
+        whole = np.asarray(Image.open(tmp_path / "whole.png").convert("RGB")).astype(float)
+        assert whole.shape[:2] == (H, W) and after.shape[:2] == (H, W), (after.shape, W, H)
+        diff = np.abs(after.astype(float) - whole).mean(axis=2)
+        assert (diff > 8).mean() < 0.01, f"{(diff > 8).mean():.3%} of the page's pixels differ"
         print(f"\nJupyterLab: kernel idle {idle_at - t_click:.2f} s after the click, "
-              f"silent from {quiet_at - t_click:.2f} s")
+              f"silent from {quiet_at - t_click:.2f} s; the page differs from the whole draw "
+              f"in {(diff > 8).mean():.3%} of its pixels ({blits} blits)")
+        Image.fromarray(after).save(tmp_path / "page.png")
     finally:
         if driver is not None:
             driver.save_screenshot(str(tmp_path / "lab.png"))

@@ -20,11 +20,24 @@ import io
 import time
 
 import numpy as np
+from matplotlib.backend_bases import TimerBase
+
+
+class Ticks(TimerBase):
+    """A timer that schedules nothing: the caller's loop fires it (as the benchmark's
+    ``_loop`` does), where a notebook's would be the kernel's event loop."""
+
+    def _timer_start(self):
+        pass
+
+    def _timer_stop(self):
+        pass
 
 
 class WebAggPage:
     """The page of a figure drawn on a webagg canvas: ``WebAggPage(fig)`` gives ``fig`` a
-    ``FigureCanvasWebAggCore`` and its manager, and connects to them.
+    ``FigureCanvasWebAggCore`` and its manager, and connects to them; the canvas's timers
+    are :class:`Ticks`.
 
     ``frames``: (perf_counter when handed over, "full" or "diff", PNG bytes);
     ``on_frame``: called with no argument as each frame arrives.
@@ -34,6 +47,7 @@ class WebAggPage:
         from matplotlib.backends.backend_webagg_core import (FigureCanvasWebAggCore,
                                                              FigureManagerWebAgg)
         self.canvas = FigureCanvasWebAggCore(fig)
+        self.canvas.new_timer = Ticks       # no event loop here but the caller's
         self.manager = FigureManagerWebAgg(self.canvas, 0)
         self.mode = "full"
         self.frames: list = []

@@ -561,8 +561,10 @@ class Inspector:
 
     # --- the timer: drags, passes, draws -----------------------------------------------------
 
-    #: milliseconds between the timer's ticks (a tick with nothing to do stops it)
+    #: milliseconds between the timer's ticks (a tick with nothing to do stops it), and
+    #: from its start to its first tick
     TICK_MS = 5
+    FIRST_TICK_MS = 1
     #: seconds of passes before the first picture of a restarted render, and between two
     #: later pictures, at least (and ≥ 4 draws' time: the draws add at most a quarter to
     #: the refinement); a render whose rest would take less than that is drawn finished
@@ -596,6 +598,8 @@ class Inspector:
         render ends within PATHS_WAIT: then after it), more passes, a changed state; else
         stop."""
         st = self.state
+        if self.timer.interval != self.TICK_MS:
+            self.timer.interval = self.TICK_MS
         if self._pending_move is not None:
             self._apply_move()
             return
@@ -624,7 +628,11 @@ class Inspector:
             self._stop()
 
     def _kick(self):
+        """Start the timer if there is work; its first tick comes after FIRST_TICK_MS (a
+        change waits for no one), the later ones every TICK_MS (the motions between two
+        ticks are coalesced)."""
         if self.live and not self._timer_running and self.busy:
+            self.timer.interval = self.FIRST_TICK_MS
             self.timer.start()
             self._timer_running = True
 

@@ -1078,7 +1078,7 @@ class InspectorState:
 
         From the centre of the lens; for a thin lens the pixel sees a little more.
         """
-        from ..kernels.geometry import intersect_many
+        from ..kernels.geometry import intersect_few
         j = self._check_pixel(j)
         cam = self.scene.camera
         c, d, r = np.asarray(cam.position, float), np.asarray(cam.direction), np.asarray(cam.right)
@@ -1088,7 +1088,7 @@ class InspectorState:
         far = 2.0 * float(self.sd.scene_size)
         t = np.empty(rays)
         seg = np.empty(rays, dtype=np.int64)
-        intersect_many(self.sd, np.repeat(c[None, :], rays, axis=0), dirs, 1e-9, far, t, seg)
+        intersect_few(self.sd, np.repeat(c[None, :], rays, axis=0), dirs, 1e-9, far, t, seg)
         t = np.where(np.isfinite(t) & (seg >= 0), t, far)
         return np.vstack([c[None, :], c + t[:, None] * dirs])
 

@@ -527,6 +527,17 @@ def intersect_many(sd, orig, dirs, tmin, tmax, t_out, seg_out):
         seg_out[i] = s
 
 
+@numba.njit(cache=True)
+def intersect_few(sd, orig, dirs, tmin, tmax, t_out, seg_out):
+    """:func:`intersect_many` on the calling thread, for a few rays (a pixel's cone): right
+    after a parallel render, waking numba's threads for them cost ~4 ms, the rays ~0.01 ms."""
+    for i in range(orig.shape[0]):
+        t, s = intersect(sd, orig[i, 0], orig[i, 1], dirs[i, 0], dirs[i, 1], tmin, tmax,
+                         np.int64(-1), np.int64(-1))
+        t_out[i] = t
+        seg_out[i] = s
+
+
 @numba.njit(cache=True, parallel=True)
 def intersect_brute_many(sd, orig, dirs, tmin, tmax, t_out, seg_out):
     """:func:`intersect_many` by :func:`intersect_brute`."""
