@@ -59,9 +59,9 @@ def test_encode_png_round_trips_dense_and_with_only_some_rows():
         encode_png(np.zeros((4, 4, 3), np.uint8))
 
 
-def _drive(fast: bool, compare=None):
-    with plt.ioff():
-        fig = plt.figure(figsize=(6.4, 5.6), dpi=100)
+def _drive(fast: bool, compare=None, ratio: int = 1):
+    with plt.ioff():    # ratio 2: ipympl on a high-density screen doubles the dpi
+        fig = plt.figure(figsize=(6.4, 5.6), dpi=100 * ratio)
     page = WebAggPage(fig)
     ins = Inspector(load_scene("cornell").with_camera(pixels=64), length=3, spp=64, fig=fig,
                     first_spp=1)
@@ -85,9 +85,10 @@ def _drive(fast: bool, compare=None):
     return ins, page
 
 
-@pytest.mark.parametrize("fast", [True, False], ids=["our frames", "matplotlib's frames"])
-def test_the_page_shows_what_a_whole_draw_shows(fast, tmp_path):
-    ins, page = _drive(fast)
+@pytest.mark.parametrize("fast, ratio", [(True, 1), (False, 1), (True, 2)],
+                         ids=["our frames", "matplotlib's frames", "our frames at pixel ratio 2"])
+def test_the_page_shows_what_a_whole_draw_shows(fast, ratio, tmp_path):
+    ins, page = _drive(fast, ratio=ratio)
     try:
         modes = [m for _, m, _ in page.frames]
         assert modes[0] == "full" and modes.count("diff") >= 4, modes
