@@ -59,6 +59,30 @@ def test_encode_png_round_trips_dense_and_with_only_some_rows():
         encode_png(np.zeros((4, 4, 3), np.uint8))
 
 
+def test_a_frame_in_bands_is_one_png_with_the_right_checksum():
+    """Frames big enough to be made in bands on several threads: the spliced stream
+    inflates (zlib checks the joined Adler-32) to the diff's scanlines, or the whole."""
+    from flatland.inspector import frames
+    rng = np.random.default_rng(5)
+    H, W = 420, 700
+    assert H * W >= frames.BAND_PIXELS
+    last = (rng.integers(0, 2 ** 24, (H, W), dtype=np.uint32) | 0xFF000000).astype("<u4")
+    now = last.copy()
+    for r0, c0 in ((3, 10), (200, 300), (209, 0), (415, 650)):     # boxes, one across bands
+        now[r0:r0 + 5, c0:c0 + 50] ^= 0x00123456
+    for full in (False, True):
+        mine = last.copy()
+        png, transparent = frames._frame(now, mine, full=full)
+        assert not transparent
+        raw = np.frombuffer(zlib.decompress(_idat(png)), np.uint8).reshape(H, 1 + 4 * W)
+        got = raw[:, 1:].copy().view("<u4").reshape(H, W)
+        want = now if full else np.where(now != last, now, 0)
+        assert (raw[:, 0] == 0).all() and (got == want).all()
+        if not full:
+            assert (mine == now).all()        # the last frame is now this one
+        assert (np.asarray(Image.open(io.BytesIO(png))).view("<u4")[..., 0] == want).all()
+
+
 def _drive(fast: bool, compare=None, ratio: int = 1):
     with plt.ioff():    # ratio 2: ipympl on a high-density screen doubles the dpi
         fig = plt.figure(figsize=(6.4, 5.6), dpi=100 * ratio)

@@ -16,6 +16,9 @@ glyphs per refinement pass, and drawing them cost ~0.1 s, more than the pass its
 * the bitmap of each line, by (string, font properties, dpi, phase): the glyphs' put
   together as Agg blends them one over another, coverage 1 − Π(1 − a_i), so that an
   unchanged line costs one ``draw_text_image`` call;
+* each text's layout (``Text._get_layout``: its box and its lines' places), by what it
+  depends on (the string, font properties, alignment, rotation, line spacing, dpi): a
+  table that did not change is placed without being measured again;
 * each string's metrics, the (width, height, descent) that ``Text`` lays a line out
   with, from the same layout: FreeType lays a new string out once, not twice (a new
   number costs ~8 µs a character each time).  matplotlib's ``set_text`` makes the width
@@ -38,6 +41,7 @@ from functools import partial
 
 import numpy as np
 from matplotlib.text import Text
+from matplotlib.transforms import Bbox
 
 try:
     from matplotlib.backends.backend_agg import RendererAgg, get_hinting_flag
@@ -53,6 +57,7 @@ _IDENTITY = np.array([[0x10000, 0], [0, 0x10000]])
 _layouts: dict = {}
 _glyphs: dict = {}
 _lines: dict = {}
+_text_layouts: dict = {}
 
 
 def _layout(renderer, s, prop, mtext):
@@ -177,6 +182,27 @@ def draw_text(renderer, gc, x, y, s, prop, angle, ismath=False, mtext=None):
 
 class CachedText(Text):
     """A Text drawn from cached glyphs on Agg (see the module docstring); else as usual."""
+
+    def _get_layout(self, renderer):
+        """``Text._get_layout``, kept by everything it reads (wrapped and TeX texts, and
+        other renderers, are laid out afresh)."""
+        if not (AVAILABLE and type(renderer) is RendererAgg) or self.get_wrap() \
+                or self.get_usetex():
+            return super()._get_layout(renderer)
+        key = (self.get_text(), self._fontproperties.copy(), self.get_rotation(),
+               self.get_rotation_mode(), self._horizontalalignment, self._verticalalignment,
+               self._get_multialignment(), self._linespacing, self.get_parse_math(),
+               self.get_fontfeatures(), self.get_language(), renderer.dpi,
+               self.get_figure(root=True).dpi)
+        kept = _text_layouts.get(key)
+        if kept is None:
+            bbox, info, corner = super()._get_layout(renderer)
+            kept = (bbox.bounds, tuple(info), corner)
+            if len(_text_layouts) >= LINE_LIMIT:
+                _text_layouts.clear()
+            _text_layouts[key] = kept
+        bounds, info, corner = kept
+        return Bbox.from_bounds(*bounds), list(info), corner
 
     def draw(self, renderer):
         if not (AVAILABLE and type(renderer) is RendererAgg) or self.get_path_effects() \
