@@ -81,6 +81,30 @@ def test_cached_metrics_are_matplotlibs_on_random_strings():
     assert n == 3 * 3 * 4 * 40
 
 
+@pytest.mark.skipif(not AVAILABLE, reason="this matplotlib has no FT2Font._layout")
+def test_a_kept_text_layout_follows_every_change_of_the_text():
+    """A CachedText's kept layout is the one a plain Text computes, after each change of
+    what a layout depends on (string, size, weight, alignment, rotation, spacing, dpi)."""
+    fig = plt.figure(figsize=(4, 3), dpi=100)
+    plain = fig.text(0.2, 0.5, "1.234e-05 ± 2.1e-06", family="DejaVu Sans Mono")
+    cached = fig.text(0.2, 0.5, "1.234e-05 ± 2.1e-06", family="DejaVu Sans Mono")
+    assert cache_glyphs(fig) == 2            # both become CachedText: make one plain again
+    plain.__class__ = Text
+    changes = [dict(text="0.5 · done\nsecond line"), dict(fontsize=13.5), dict(weight="bold"),
+               dict(ha="right"), dict(va="top"), dict(rotation=0), dict(linespacing=1.7),
+               dict(multialignment="center"), dict(text="x̄ ≠ —")]
+    for change in changes + [None]:
+        if change is None:
+            fig.set_dpi(150)
+        else:
+            plain.set(**change)
+            cached.set(**change)
+        fig.canvas.draw()
+        r = fig.canvas.get_renderer()
+        assert cached.get_window_extent(r).bounds == plain.get_window_extent(r).bounds, change
+    plt.close(fig)
+
+
 def test_the_inspector_draws_its_texts_from_cached_glyphs():
     ins = Inspector(load_scene("cornell").with_camera(pixels=48), length=2, spp=16, live=False)
     try:
