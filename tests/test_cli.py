@@ -206,11 +206,15 @@ def test_ctrl_c_keeps_what_was_finished(tmp_path):
     import re
     import signal
     import threading
+    import time
     out = tmp_path / "part.npz"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     p = subprocess.Popen([sys.executable, "-m", "flatland.cli", "render", "cornell", "--length", "4",
                           "--spp", "5000000", "--pixels", "16", "--out", str(out)],
-                         stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env)
+                         stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env,
+                         # as from a terminal: a shell's background job (pytest … &) ignores
+                         # SIGINT, and an ignored signal stays ignored across exec
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     seen, done = [], threading.Event()
 
     def read():   # the progress bar: interrupt once it shows finished samples
@@ -224,9 +228,12 @@ def test_ctrl_c_keeps_what_was_finished(tmp_path):
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     assert done.wait(240), "".join(seen)[-2000:]
+    t_signal = time.perf_counter()
     p.send_signal(signal.SIGINT)
-    assert p.wait(timeout=120) == 130
+    rc = p.wait(timeout=120)
     reader.join(timeout=10)
+    assert rc == 130, (f"exit {rc} {time.perf_counter() - t_signal:.1f} s after SIGINT; "
+                       f"stderr: {''.join(seen)[-1500:]!r}")
     last = "".join(seen).strip().splitlines()[-1]
     assert last.startswith("flatland: interrupted after ") and str(out) in last
     data = np.load(out)
