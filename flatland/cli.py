@@ -116,7 +116,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--quick", action="store_true", help="small sizes (under 3 minutes)")
     bench.add_argument("--json", default=None, help="also write the figures to this JSON file")
     bench.add_argument("--inspector", action="store_true",
-                       help="only the inspector's responsiveness (click, refinement, idle; on Agg)")
+                       help="only the inspector's responsiveness (click, refinement, idle) in a "
+                            "window and in a notebook (ipympl's canvas, pixel ratios 1 and 2)")
     bench.add_argument("--first-run", type=int, nargs="?", const=3, default=None, metavar="N",
                        help="only the first-ever `flatland render cornell --length 4` (empty "
                             "kernel cache), N times (default 3): wall and CPU time, load")
