@@ -101,6 +101,7 @@ def run(scene: str = "cornell", length: int = 3, spp: int = 1024, size=None,
 
     from .. import load_scene
     from ..inspector.app import NOTEBOOK_SIZE, WINDOW_SIZE, Inspector
+    from ..inspector.view import BG
     from .browser import WebAggPage
 
     if progress:
@@ -109,7 +110,8 @@ def run(scene: str = "cornell", length: int = 3, spp: int = 1024, size=None,
     if size is None:
         size = [round(100 * v) for v in (NOTEBOOK_SIZE if mode == "notebook" else WINDOW_SIZE)]
     with plt.ioff():
-        fig = plt.figure(figsize=(size[0] / 100, size[1] / 100), dpi=100 * pixel_ratio)
+        fig = plt.figure(figsize=(size[0] / 100, size[1] / 100), dpi=100 * pixel_ratio,
+                         facecolor=BG)     # as Inspector makes its own
     page, frames = None, []
     if mode == "notebook":
         page = WebAggPage(fig, on_frame=lambda: frames.append((time.perf_counter(), *ins._picture)))
