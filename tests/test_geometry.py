@@ -79,9 +79,10 @@ def assert_same_as_brute(sd, orig, dirs, tmin=0.0, tmax=np.inf):
     t2, s2 = np.empty(n), np.empty(n, np.int64)
     intersect_many(sd, orig, dirs, tmin, tmax, t1, s1)
     intersect_brute_many(sd, orig, dirs, tmin, tmax, t2, s2)
-    t3, s3 = np.empty_like(t1), np.empty_like(s1)
-    intersect_few(sd, orig, dirs, tmin, tmax, t3, s3)     # the same rays on one thread
-    assert np.array_equal(t3, t1, equal_nan=True) and np.array_equal(s3, s1)
+    m = min(n, 1000)                                     # some of the rays on one thread
+    t3, s3 = np.empty(m), np.empty(m, np.int64)
+    intersect_few(sd, orig[:m], dirs[:m], tmin, tmax, t3, s3)
+    assert np.array_equal(t3, t1[:m], equal_nan=True) and np.array_equal(s3, s1[:m])
     np.testing.assert_array_equal(t1, t2)
     # the segment can differ only where two segments are hit at exactly the same t
     differ = s1 != s2

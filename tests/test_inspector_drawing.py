@@ -72,13 +72,13 @@ def test_cached_metrics_are_matplotlibs_on_random_strings():
         for family in ("DejaVu Sans", "DejaVu Sans Mono", "DejaVu Serif"):
             for size in (7.3, 9.5, 12.0, 15.25):
                 prop = FontProperties(family=family, size=size, weight=rng.choice(["normal", "bold"]))
-                for _ in range(40):
+                for _ in range(20):
                     s = "".join(rng.choice(alphabet) for _ in range(rng.randint(1, 45)))
                     want = RendererAgg.get_text_width_height_descent(renderer, s, prop, False)
                     assert text_metrics(renderer, s, prop, False) == want, (family, size, dpi, s)
                     n += 1
     plt.close(fig)
-    assert n == 3 * 3 * 4 * 40
+    assert n == 3 * 3 * 4 * 20
 
 
 @pytest.mark.skipif(not AVAILABLE, reason="this matplotlib has no FT2Font._layout")

@@ -109,8 +109,11 @@ def _drive(fast: bool, compare=None, ratio: int = 1):
     return ins, page
 
 
-@pytest.mark.parametrize("fast, ratio", [(True, 1), (False, 1), (True, 2)],
-                         ids=["our frames", "matplotlib's frames", "our frames at pixel ratio 2"])
+# the README's test command keeps the first; CI's slow suite runs all three
+@pytest.mark.parametrize("fast, ratio", [
+    pytest.param(True, 1, id="our frames"),
+    pytest.param(False, 1, id="matplotlib's frames", marks=pytest.mark.slow),
+    pytest.param(True, 2, id="our frames at pixel ratio 2", marks=pytest.mark.slow)])
 def test_the_page_shows_what_a_whole_draw_shows(fast, ratio, tmp_path):
     ins, page = _drive(fast, ratio=ratio)
     try:

@@ -24,6 +24,7 @@ def _env():
             "MPLBACKEND": "Agg"}
 
 
+@pytest.mark.slow     # a subprocess converting every lesson: CI's slow suite runs it
 def test_flatland_lessons_writes_every_lesson_as_a_notebook(tmp_path):
     jupytext = pytest.importorskip("jupytext", reason="jupytext is not installed (the [notebook] extra)")
     out = tmp_path / "nb"

@@ -325,7 +325,12 @@ CASES = ["floor-diffuse", "floor-glossy", "floor-lens", "corner-diffuse", "corne
 SEEDS = {n: 101 + i for i, n in enumerate(CASES)}
 
 
-@pytest.mark.parametrize("name", CASES)
+# the two slowest run in CI's slow suite; the README's test command keeps three
+HEAVY = {"floor-lens", "corner-glossy"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in HEAVY else n
+                                  for n in CASES])
 def test_technique_pdf_is_the_sampling_density(name):
     scene, sd, dims, segs, light, pinhole, k, techniques, N = case(name)
     build = path_space(sd, dims, pinhole)
