@@ -209,12 +209,15 @@ def test_ctrl_c_keeps_what_was_finished(tmp_path):
     import time
     out = tmp_path / "part.npz"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    p = subprocess.Popen([sys.executable, "-m", "flatland.cli", "render", "cornell", "--length", "4",
+    # `python -m flatland.cli …` with SIGINT handled as from a terminal: a shell's
+    # background job (pytest … &) ignores SIGINT, and an ignored signal stays ignored
+    # across exec (a preexec_fn would reset it, but is unsafe with threads about)
+    as_from_a_terminal = ("import runpy, signal, sys; "
+                          "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                          "sys.argv[0] = 'flatland'; runpy.run_module('flatland.cli', run_name='__main__')")
+    p = subprocess.Popen([sys.executable, "-c", as_from_a_terminal, "render", "cornell", "--length", "4",
                           "--spp", "5000000", "--pixels", "16", "--out", str(out)],
-                         stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env,
-                         # as from a terminal: a shell's background job (pytest … &) ignores
-                         # SIGINT, and an ignored signal stays ignored across exec
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                         stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True, env=env)
     seen, done = [], threading.Event()
 
     def read():   # the progress bar: interrupt once it shows finished samples

@@ -84,14 +84,16 @@ def test_cached_metrics_are_matplotlibs_on_random_strings():
 @pytest.mark.skipif(not AVAILABLE, reason="this matplotlib has no FT2Font._layout")
 def test_a_kept_text_layout_follows_every_change_of_the_text():
     """A CachedText's kept layout is the one a plain Text computes, after each change of
-    what a layout depends on (string, size, weight, alignment, rotation, spacing, dpi)."""
+    what a layout depends on (string, size, weight, alignment, rotation and its mode,
+    spacing, dpi)."""
     fig = plt.figure(figsize=(4, 3), dpi=100)
     plain = fig.text(0.2, 0.5, "1.234e-05 ± 2.1e-06", family="DejaVu Sans Mono")
     cached = fig.text(0.2, 0.5, "1.234e-05 ± 2.1e-06", family="DejaVu Sans Mono")
     assert cache_glyphs(fig) == 2            # both become CachedText: make one plain again
     plain.__class__ = Text
     changes = [dict(text="0.5 · done\nsecond line"), dict(fontsize=13.5), dict(weight="bold"),
-               dict(ha="right"), dict(va="top"), dict(rotation=0), dict(linespacing=1.7),
+               dict(ha="right"), dict(va="top"), dict(rotation=30), dict(rotation_mode="anchor"),
+               dict(rotation=0), dict(linespacing=1.7),
                dict(multialignment="center"), dict(text="x̄ ≠ —")]
     for change in changes + [None]:
         if change is None:

@@ -59,28 +59,32 @@ def test_encode_png_round_trips_dense_and_with_only_some_rows():
         encode_png(np.zeros((4, 4, 3), np.uint8))
 
 
-def test_a_frame_in_bands_is_one_png_with_the_right_checksum():
-    """Frames big enough to be made in bands on several threads: the spliced stream
-    inflates (zlib checks the joined Adler-32) to the diff's scanlines, or the whole."""
+@pytest.mark.parametrize("bands", [1, 2, 3])
+def test_a_frame_in_bands_is_one_png_with_the_right_checksum(bands, monkeypatch):
+    """Frames made in 1, 2 or 3 bands (uneven cuts; threads when more than one): the
+    spliced stream inflates (zlib checks the joined Adler-32) to the diff's scanlines,
+    or the whole."""
     from flatland.inspector import frames
+    monkeypatch.setattr(frames, "BANDS", bands)
     rng = np.random.default_rng(5)
-    H, W = 420, 700
+    H, W = 421, 700
     assert H * W >= frames.BAND_PIXELS
-    last = (rng.integers(0, 2 ** 24, (H, W), dtype=np.uint32) | 0xFF000000).astype("<u4")
-    now = last.copy()
-    for r0, c0 in ((3, 10), (200, 300), (209, 0), (415, 650)):     # boxes, one across bands
-        now[r0:r0 + 5, c0:c0 + 50] ^= 0x00123456
+    before = rng.integers(0, 256, (H, W, 4), dtype=np.uint8)
+    before[..., 3] = 255
+    after = before.copy()
+    for r0, c0 in ((3, 10), (200, 300), (209, 0), (415, 650)):     # boxes, some across bands
+        after[r0:r0 + 5, c0:c0 + 50, :3] ^= 0x5A
+    last, now = before.view(np.uint32)[..., 0], after.view(np.uint32)[..., 0]
     for full in (False, True):
         mine = last.copy()
         png, transparent = frames._frame(now, mine, full=full)
         assert not transparent
         raw = np.frombuffer(zlib.decompress(_idat(png)), np.uint8).reshape(H, 1 + 4 * W)
-        got = raw[:, 1:].copy().view("<u4").reshape(H, W)
-        want = now if full else np.where(now != last, now, 0)
-        assert (raw[:, 0] == 0).all() and (got == want).all()
+        want = after if full else np.where((after != before).any(axis=2)[..., None], after, 0)
+        assert (raw[:, 0] == 0).all() and (raw[:, 1:].reshape(H, W, 4) == want).all()
         if not full:
             assert (mine == now).all()        # the last frame is now this one
-        assert (np.asarray(Image.open(io.BytesIO(png))).view("<u4")[..., 0] == want).all()
+        assert (np.asarray(Image.open(io.BytesIO(png))) == want).all()
 
 
 def _drive(fast: bool, compare=None, ratio: int = 1):
@@ -141,10 +145,12 @@ def test_our_frames_are_matplotlibs_frames():
         ours = canvas.get_diff_image
 
         def both():
-            state = (canvas._png_is_old, canvas._force_full, canvas._last_buff.copy())
+            state = (canvas._png_is_old, canvas._force_full, canvas._last_buff.copy(),
+                     canvas._current_image_mode)
             theirs = FigureCanvasWebAggCore.get_diff_image(canvas)
             mode, last = canvas._current_image_mode, canvas._last_buff.copy()
-            canvas._png_is_old, canvas._force_full, canvas._last_buff = state
+            (canvas._png_is_old, canvas._force_full, canvas._last_buff,
+             canvas._current_image_mode) = state
             frame = ours()
             assert (frame is None) == (theirs is None)
             if frame is not None:

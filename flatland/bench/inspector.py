@@ -23,10 +23,11 @@ The targets:
   restarts the render (a light put down elsewhere, as at the end of a drag; a widget
   such as the MIS radio would add its own redraw of the whole figure) until the image
   of the last pass is on screen, driving the inspector's own timer callback as an event
-  loop does (a tick every ``TICK_MS``).  The render time is the passes' own seconds;
-  beside it, one ``render_techniques`` call of all the samples at once.  Five
-  refinements, each with the light somewhere new (new numbers in every table: no text
-  comes from the caches); the target is judged on their median, the maximum is shown;
+  loop does (a first tick after ``FIRST_TICK_MS``, then one every ``TICK_MS``).  The
+  render time is the passes' own seconds; beside it, one ``render_techniques`` call of
+  all the samples at once.  Five refinements, each with the light somewhere new (new
+  numbers in every table: no text comes from the caches); the target is judged on
+  their median, the maximum is shown;
 * **idle ≤ 1 s after the last interaction**: from the last event of an 8-motion drag of
   the light until the timer has stopped (nothing left to render or draw); the motions
   arrive together, as a window's queued events do, and only the latest light position
@@ -59,7 +60,7 @@ def _loop(ins, page=None, max_seconds: float = 120.0) -> float:
     start = time.perf_counter()
     while (ins._timer_running or (page is not None and page.busy)) \
             and time.perf_counter() - start < max_seconds:
-        time.sleep(ins.timer.interval / 1000)
+        time.sleep(ins.next_tick_ms / 1000)
         if page is not None:
             page.tick()
         if ins._timer_running:

@@ -155,6 +155,12 @@ class Inspector:
                       canvas.mpl_connect("draw_event", self._on_draw)]
         self.timer = canvas.new_timer(interval=self.TICK_MS)
         self.timer.add_callback(self._on_timer)
+        # the first tick after a start, sooner: a timer of its own, firing once (changing a
+        # running timer's interval is not honoured by every backend)
+        self.first_tick = canvas.new_timer(interval=self.FIRST_TICK_MS)
+        self.first_tick.single_shot = True
+        self.first_tick.add_callback(self._on_timer)
+        self._first_pending = False
         self._timer_running = False
         self.redraw()
         self._kick()
@@ -338,8 +344,9 @@ class Inspector:
 
     def _on_draw(self, event):
         """After a full draw (without the dynamic artists, when blitting): cache it, draw them."""
-        if self.fig.canvas.is_saving():     # savefig's own draw, of every artist: not shown
-            return
+        if self.fig.canvas.is_saving():     # savefig's own draw, of every artist: not shown;
+            self._background = None         # at another dpi (or transparent) it leaves the
+            return                          # canvas a new, blank buffer: draw whole next
         if self.blit:
             canvas = self.fig.canvas
             dynamic = self.view.dynamic_artists()
@@ -598,8 +605,9 @@ class Inspector:
         render ends within PATHS_WAIT: then after it), more passes, a changed state; else
         stop."""
         st = self.state
-        if self.timer.interval != self.TICK_MS:
-            self.timer.interval = self.TICK_MS
+        self._first_pending = False
+        if not self._timer_running:     # stopped since (the first tick's timer fires once)
+            return
         if self._pending_move is not None:
             self._apply_move()
             return
@@ -628,16 +636,24 @@ class Inspector:
             self._stop()
 
     def _kick(self):
-        """Start the timer if there is work; its first tick comes after FIRST_TICK_MS (a
-        change waits for no one), the later ones every TICK_MS (the motions between two
-        ticks are coalesced)."""
+        """Start the timer if there is work: a first tick after FIRST_TICK_MS (a change
+        waits for no one), then every TICK_MS (the motions between two ticks are
+        coalesced)."""
         if self.live and not self._timer_running and self.busy:
-            self.timer.interval = self.FIRST_TICK_MS
+            self.first_tick.start()
             self.timer.start()
+            self._first_pending = True
             self._timer_running = True
 
+    @property
+    def next_tick_ms(self) -> float:
+        """Milliseconds from now to the timer's next tick (for a loop that fires it)."""
+        return self.FIRST_TICK_MS if self._first_pending else self.TICK_MS
+
     def _stop(self):
+        self.first_tick.stop()
         self.timer.stop()
+        self._first_pending = False
         self._timer_running = False
 
     @property

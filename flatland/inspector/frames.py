@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 import types
 import zlib
 from concurrent.futures import ThreadPoolExecutor
@@ -46,6 +47,8 @@ ZLIB_HEADER = b"\x78\x01"
 #: a final, empty deflate block (fixed codes, at once the end of block)
 FINAL_BLOCK = b"\x03\x00"
 ADLER_BASE = 65521
+#: the alpha byte of an RGBA pixel read as one native word
+ALPHA = np.uint32(0xFF000000 if sys.byteorder == "little" else 0x000000FF)
 _zero_blocks: dict = {}
 
 
@@ -149,7 +152,7 @@ def _band(now, last, r0: int, r1: int, full: bool, level: int):
     """Rows r0 … r1 − 1 of a frame: (deflated rows, whether a pixel there is not opaque).
     A diff band keeps the changed pixels only and brings ``last`` up to date there."""
     band = now[r0:r1]
-    transparent = bool((band < 0xFF000000).any())
+    transparent = bool(((band & ALPHA) != ALPHA).any())
     W = now.shape[1]
     if full:
         rows, pixels = np.arange(r1 - r0), band
@@ -187,8 +190,7 @@ def _next_frame(canvas):
     if not canvas._png_is_old:
         return None
     rgba = np.asarray(canvas.get_renderer().buffer_rgba())
-    # a pixel a word, R in the low byte and alpha in the high one: one comparison each
-    now = rgba.view("<u4")[..., 0]
+    now = rgba.view(np.uint32)[..., 0]       # a pixel a word: one comparison each
     last, full = canvas._last_buff, canvas._force_full
     canvas._force_full = canvas._png_is_old = False
     if not full and now.shape == last.shape and last.dtype == now.dtype:

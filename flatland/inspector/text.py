@@ -17,7 +17,8 @@ glyphs per refinement pass, and drawing them cost ~0.1 s, more than the pass its
   together as Agg blends them one over another, coverage 1 − Π(1 − a_i), so that an
   unchanged line costs one ``draw_text_image`` call;
 * each text's layout (``Text._get_layout``: its box and its lines' places), by what it
-  depends on (the string, font properties, alignment, rotation, line spacing, dpi): a
+  depends on (the string, font properties, alignment, rotation, line spacing, dpi,
+  hinting): a
   table that did not change is placed without being measured again;
 * each string's metrics, the (width, height, descent) that ``Text`` lays a line out
   with, from the same layout: FreeType lays a new string out once, not twice (a new
@@ -40,6 +41,7 @@ import math
 from functools import partial
 
 import numpy as np
+from matplotlib import rcParams
 from matplotlib.text import Text
 from matplotlib.transforms import Bbox
 
@@ -110,8 +112,10 @@ def _box(font, size, dpi, index, flags):
 
 
 def text_metrics(renderer, s, prop, ismath, mtext=None):
-    """``RendererAgg.get_text_width_height_descent`` from the cached layout (plain text)."""
-    if ismath or not s:
+    """``RendererAgg.get_text_width_height_descent`` from the cached layout (plain text,
+    without font features or a language: Agg measures without them, and matplotlib keeps
+    the metrics for every text of the renderer by string and font alone)."""
+    if ismath or not s or (mtext is not None and (mtext.get_fontfeatures() or mtext.get_language())):
         return RendererAgg.get_text_width_height_descent(renderer, s, prop, ismath)
     return _layout(renderer, s, prop, mtext)[1]
 
@@ -193,7 +197,8 @@ class CachedText(Text):
                self.get_rotation_mode(), self._horizontalalignment, self._verticalalignment,
                self._get_multialignment(), self._linespacing, self.get_parse_math(),
                self.get_fontfeatures(), self.get_language(), renderer.dpi,
-               self.get_figure(root=True).dpi)
+               self.get_figure(root=True).dpi, get_hinting_flag(),
+               rcParams["text.hinting_factor"], rcParams["mathtext.fontset"])
         kept = _text_layouts.get(key)
         if kept is None:
             bbox, info, corner = super()._get_layout(renderer)
