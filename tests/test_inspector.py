@@ -477,7 +477,10 @@ def test_blitted_updates_show_what_a_full_draw_shows(inspector, tmp_path):
     # (and a translucent cone or path drawn over a wall instead of under it, in a few blocks)
     off = (np.abs(blocks(blitted) - blocks(whole)).max(axis=2) > 25).mean()
     assert off < 1e-3, f"{off:.2%} of the 8 × 8 blocks differ"
-    assert np.abs(blitted - whole).mean() < 1.5
+    # and the saved figure draws the changing panels once, as the screen does (savefig's
+    # draw once drew them a second time over themselves: 2.5 % of the pixels here)
+    differ = (np.abs(blitted - whole).max(axis=2) > 0).mean()
+    assert differ < 1e-3, f"{differ:.3%} of the pixels differ"
 
 
 @pytest.mark.slow
