@@ -268,6 +268,7 @@ def test_mis_heuristic_changes_the_weights(inspector):
     assert "power heuristic" in " ".join(t.get_text() for t in ins.view.path_ax.texts)
 
 
+@pytest.mark.slow     # in CI's slow suite: test_cli_screenshot keeps one in the README's command
 def test_screenshot_is_a_nonblank_png(tmp_path):
     out = tmp_path / "inspector.png"
     ins = screenshot(small("glossy_plates", 64), out, length=2, spp=8, technique=1)

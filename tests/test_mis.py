@@ -48,7 +48,12 @@ SCENES["emitting_thin_lens"] = emitting_materials_room(
            aperture=0.2, focus_distance=0.9))
 
 
-@pytest.mark.parametrize("name", list(SCENES))
+# the two slowest scenes run in CI's slow suite; the README's test command keeps the rest
+SLOW_SCENES = {"furnace", "furnace_nonconvex"}
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_SCENES
+                                  else n for n in SCENES])
 def test_fast_weights_equal_the_slow_reference(name):
     sd = compile_scene(SCENES[name])
     checked = {k: _check_paths(sd, name, k) for k in (1, 2, 3, 5)}
