@@ -1266,14 +1266,51 @@ def _inset_place(panel: Image.Image, path_mask: np.ndarray, size: int, near, mar
     return best
 
 
+#: slide 16's page (and its VCM version): two path panels of this size in px, their weight
+#: bars under them (this tall), the gap between columns; the sweeps' column beside them
+SLIDE16_PANEL, SLIDE16_BARS, SLIDE16_GAP = (560, 470), 300, 30
+
+
+def _slide16_page(title, sub, legend, sweep_w):
+    """The page of slide 16: (image, its draw, y of the panels' titles), sized for two path
+    columns and a sweeps' column ``sweep_w`` wide, with its title, subtitle ``sub`` and a
+    legend of the sub-paths followed by ``legend``."""
+    (pw, ph), bar_h, gx = SLIDE16_PANEL, SLIDE16_BARS, SLIDE16_GAP
+    W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
+    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
+    text_h = 104
+    H = y0 + 64 + ph + 10 + bar_h + text_h + 20
+    img = Image.new("RGB", (W, H), BACKGROUND)
+    draw = ImageDraw.Draw(img)
+    _title(draw, W, title, sub)
+    dr.legend(draw, (32, y0 - 26), [("dot", dr.LIGHT_PATH, "light sub-path"),
+                                   ("dot", dr.CAMERA_PATH, "camera sub-path"), *legend], size=16)
+    return img, draw, y0
+
+
+def _slide16_path(img, draw, scene, nums, s, at, short: bool) -> bool:
+    """One path of slide 16 in its panel at ``at``: the scene, the path of technique s and,
+    for the short path whose connection edge is too short to see, a close-up of it; a
+    hatched box if the scene has no such path.  Whether there was one."""
+    (pw, ph), (x, y) = SLIDE16_PANEL, at
+    if nums is None:
+        hatch_box(img, (x, y, x + pw, y + ph), "no such path in this scene", font(18))
+        return False
+    canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
+    dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
+                 labels=not short or nums["r"] * tf.scale >= 40)
+    zoom = short and nums["r"] * tf.scale < 40
+    panel = _with_inset(scene, canvas, tf, nums, s) if zoom else dr.finish(canvas, tf)
+    img.paste(panel, (x, y))
+    draw.rectangle((x, y, x + pw - 1, y + ph - 1), outline=(205, 205, 200))
+    return True
+
+
 def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
     s = data["s"]
     mis, beta = data["mis"], data["beta"]
-    pw, ph = 560, 470
-    bar_h = 300
+    (pw, ph), bar_h, gx = SLIDE16_PANEL, SLIDE16_BARS, SLIDE16_GAP
     sweep_w = 540
-    gx = 30
-    W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
     conn = f"{vertex_name(s - 1)}{vertex_name(s)}"
     sub = [f"Technique s = {s}, t = {data['k'] + 1 - s} builds {vertex_name(0)}{vertex_name(1)} from the light and "
            f"{vertex_name(3)}{vertex_name(2)} from the camera and connects them by the edge {conn}. Nothing samples "
@@ -1283,15 +1320,8 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
            f"shooting a ray from {vertex_name(s - 1)} or from {vertex_name(s)}) have a pdf ∝ 1 / ‖{vertex_name(s - 1)} − {vertex_name(s)}‖ "
            f"for the same path, so MIS ({heuristic_name(mis, beta)}) gives the connection a weight "
            f"∝ ‖{vertex_name(s - 1)} − {vertex_name(s)}‖, and the weighted estimate stays finite."]
-    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
-    text_h = 104
-    H = y0 + 64 + ph + 10 + bar_h + text_h + 20
-    img = Image.new("RGB", (W, H), BACKGROUND)
-    draw = ImageDraw.Draw(img)
-    _title(draw, W, "High MIS weight, low MIS weight: the singularity is cancelled", sub)
-    dr.legend(draw, (32, y0 - 26), [("dot", dr.LIGHT_PATH, "light sub-path"),
-                                   ("dot", dr.CAMERA_PATH, "camera sub-path"),
-                                   ("dash", dr.CONNECTION, f"connection edge {conn}")], size=16)
+    img, draw, y0 = _slide16_page("High MIS weight, low MIS weight: the singularity is cancelled",
+                                  sub, [("dash", dr.CONNECTION, f"connection edge {conn}")], sweep_w)
     f_t, f_n, f_txt, f_big = font(22, bold=True), font(16), font(17), font(19, bold=True)
     cases = [("long", "High MIS weight", "a long connection edge", (34, 102, 196)),
              ("short", "Low MIS weight: singularity cancelled", "a very short connection edge",
@@ -1303,18 +1333,8 @@ def mis_weights_figure(scene: Scene, data: dict) -> Image.Image:
         draw.text((x, y), title, font=f_t, fill=INK)
         draw.text((x, y + 32), what + f" ({vertex_name(1)}: light sub-path, {vertex_name(2)}: camera sub-path)",
                   font=f_n, fill=(70, 70, 70))
-        if nums is None:
-            hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene",
-                      font(18))
+        if not _slide16_path(img, draw, scene, nums, s, (x, y + 64), short=key == "short"):
             continue
-        canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
-        dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
-                     labels=key == "long" or nums["r"] * tf.scale >= 40)
-        # a close-up of the connection edge, if it is too short to see
-        zoom = key == "short" and nums["r"] * tf.scale < 40
-        panel = _with_inset(scene, canvas, tf, nums, s) if zoom else dr.finish(canvas, tf)
-        img.paste(panel, (x, y + 64))
-        draw.rectangle((x, y + 64, x + pw - 1, y + 64 + ph - 1), outline=(205, 205, 200))
         yb = y + 64 + ph + 10
         img.paste(_bars(nums, s, mis, beta, (pw, bar_h), dr.CONNECTION), (x, yb))
         yt = yb + bar_h + 4
@@ -1453,11 +1473,8 @@ def mis_weights_vcm_figure(scene: Scene, data: dict) -> Image.Image:
     family of corner paths, every weight over the connections and the merges together."""
     s, k = data["s"], data["k"]
     mis, beta, radius, P = data["mis"], data["beta"], data["radius"], data["n_light"]
-    pw, ph = 560, 470
-    bar_h = 300
+    (pw, ph), bar_h, gx = SLIDE16_PANEL, SLIDE16_BARS, SLIDE16_GAP
     sweep_w = 560
-    gx = 30
-    W = 32 * 2 + 2 * pw + sweep_w + 2 * gx
     conn = f"{vertex_name(s - 1)}{vertex_name(s)}"
     sub = [f"The paths of the bidirectional figure, now under vertex connection and merging (r = "
            f"{radius:g}, N_L = {P}, η = 2r · N_L = {2 * radius * P:.3g}): beside the {k + 2} "
@@ -1470,16 +1487,9 @@ def mis_weights_vcm_figure(scene: Scene, data: dict) -> Image.Image:
            f"1 / ‖{vertex_name(1)} − {vertex_name(2)}‖ as those of s = 1 and s = 3 do, and they keep their "
            f"share as the edge shrinks, until it is shorter than r and the corner clips the kernel. "
            f"Merging takes over as r grows (below, right)."]
-    y0 = 18 + 46 + len(wrap_text(sub[0], font(17), W - 64)) * round(17 * 1.3) + 50
-    text_h = 104
-    H = y0 + 64 + ph + 10 + bar_h + text_h + 20
-    img = Image.new("RGB", (W, H), BACKGROUND)
-    draw = ImageDraw.Draw(img)
-    _title(draw, W, "High and low MIS weight with merging: who takes the short edge", sub)
-    dr.legend(draw, (32, y0 - 26), [("dot", dr.LIGHT_PATH, "light sub-path"),
-                                   ("dot", dr.CAMERA_PATH, "camera sub-path"),
-                                   ("dash", dr.CONNECTION, f"connection edge {conn}"),
-                                   ("line", KERNEL, "merging techniques' weights")], size=16)
+    img, draw, y0 = _slide16_page("High and low MIS weight with merging: who takes the short edge",
+                                  sub, [("dash", dr.CONNECTION, f"connection edge {conn}"),
+                                        ("line", KERNEL, "merging techniques' weights")], sweep_w)
     f_t, f_n, f_txt, f_big = font(22, bold=True), font(16), font(17), font(19, bold=True)
     cases = [("long", "A long connection edge"), ("short", "A very short connection edge")]
     for ci, (key, title) in enumerate(cases):
@@ -1489,16 +1499,8 @@ def mis_weights_vcm_figure(scene: Scene, data: dict) -> Image.Image:
         draw.text((x, y), title, font=f_t, fill=INK)
         draw.text((x, y + 32), f"the same path as in the bidirectional figure, r = {radius:g}",
                   font=f_n, fill=(70, 70, 70))
-        if nums is None:
-            hatch_box(img, (x, y + 64, x + pw, y + 64 + ph), "no such path in this scene", font(18))
+        if not _slide16_path(img, draw, scene, nums, s, (x, y + 64), short=key == "short"):
             continue
-        canvas, tf = dr.draw_scene(scene, size=(pw, ph), margin=14)
-        dr.draw_path(ImageDraw.Draw(canvas), tf, nums["pos"], s, note=False, label_size=16,
-                     labels=key == "long" or nums["r"] * tf.scale >= 40)
-        zoom = key == "short" and nums["r"] * tf.scale < 40
-        panel = _with_inset(scene, canvas, tf, nums, s) if zoom else dr.finish(canvas, tf)
-        img.paste(panel, (x, y + 64))
-        draw.rectangle((x, y + 64, x + pw - 1, y + 64 + ph - 1), outline=(205, 205, 200))
         yb = y + 64 + ph + 10
         img.paste(_vcm_bars(nums, s, mis, beta, (pw, bar_h)), (x, yb))
         yt = yb + bar_h + 4
