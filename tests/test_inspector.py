@@ -20,7 +20,9 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from flatland import Camera, Material, PointLight, Scene, Shape, load_scene, render_techniques  # noqa: E402
+import inspectors  # noqa: E402  (tests/inspectors.py)
+from flatland import Camera, Material, PointLight, Scene, Shape, render_techniques  # noqa: E402
+from inspectors import strip_data  # noqa: E402
 from flatland.inspector import InspectorState  # noqa: E402
 from flatland.inspector.state import pass_seed, pass_sizes  # noqa: E402
 from flatland.inspector.app import Inspector, screenshot  # noqa: E402
@@ -31,27 +33,12 @@ TIMINGS = {}
 
 
 def small(name, pixels=48):
-    return load_scene(name).with_camera(pixels=pixels)
+    return inspectors.small(name, pixels)
 
 
 @pytest.fixture
 def inspector():
-    made = []
-
-    def make(scene="cornell", **kw):
-        kw.setdefault("spp", 16)
-        kw.setdefault("length", 2)
-        ins = Inspector(small(scene) if isinstance(scene, str) else scene, live=False, **kw)
-        made.append(ins)
-        return ins
-
-    yield make
-    for ins in made:
-        ins.close()
-
-
-def strip_data(ins, kind, s=None):
-    return np.asarray(ins.view.strip_values[(kind, s)]).ravel().copy()
+    yield from inspectors.made(48, spp=16, length=2)
 
 
 def light_powers(sd):

@@ -18,7 +18,8 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from PIL import Image  # noqa: E402
 
-from flatland import load_scene  # noqa: E402
+import inspectors  # noqa: E402  (tests/inspectors.py)
+from inspectors import strip_data  # noqa: E402
 from flatland.inspector import InspectorState  # noqa: E402
 from flatland.inspector.app import Inspector  # noqa: E402
 from flatland.inspector.state import pass_seed  # noqa: E402
@@ -38,28 +39,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def small(name, pixels=32):
-    return load_scene(name).with_camera(pixels=pixels)
+    return inspectors.small(name, pixels)
 
 
 @pytest.fixture
 def inspector():
-    made = []
-
-    def make(scene="cornell", **kw):
-        kw.setdefault("spp", 8)
-        kw.setdefault("length", 3)
-        kw.setdefault("merge", 0.02)
-        ins = Inspector(small(scene) if isinstance(scene, str) else scene, live=False, **kw)
-        made.append(ins)
-        return ins
-
-    yield make
-    for ins in made:
-        ins.close()
-
-
-def strip_data(ins, kind, s=None):
-    return np.asarray(ins.view.strip_values[(kind, s)]).ravel().copy()
+    yield from inspectors.made(32, spp=8, length=3, merge=0.02)
 
 
 # --- the state ------------------------------------------------------------------------------
