@@ -92,6 +92,9 @@ def test_there_are_eight_lessons_each_with_its_solution():
         assert (LESSONS / name).exists(), name
 
 
+# the lessons run as a student runs them (every solution and lesson 1 unsolved, 21 s on
+# two cores): in CI's slow suite, so that the README's command stays under 5 minutes cold
+@pytest.mark.slow
 @pytest.mark.parametrize("name", NAMES)
 def test_solution_runs_to_the_end(runs, name):
     code, stdout, stderr, fig = runs[("solution", name)]
@@ -102,6 +105,7 @@ def test_solution_runs_to_the_end(runs, name):
     assert figures and all(f.startswith(name[:-3] + "_") for f in figures), figures
 
 
+@pytest.mark.slow
 def test_unsolved_lesson_1_fails_saying_what_to_write(runs):
     """Run as a student would, before writing anything: a loud stop, at the first exercise,
     with the stub's message last, and no numba machinery in the traceback."""
